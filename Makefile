@@ -1,0 +1,27 @@
+# outcrop: `make demo` runs the main job, `make test` the test suite.
+# Both create .venv/ at the repo root and install what they need.
+PYTHON ?= python3
+VENV := .venv
+STAMP := $(VENV)/.installed-stamp
+
+.PHONY: demo test bench clean
+
+$(STAMP): pyproject.toml
+	@bash .ci/ensure-libusb
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --upgrade pip
+	$(VENV)/bin/pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/outcrop plan datasets/scenes/outcrop_face.json --json out/demo/plan.json --plot out/demo/plan.png
+	@echo "wrote out/demo/plan.json and out/demo/plan.png"
+
+test: $(STAMP)
+	$(VENV)/bin/pytest -q
+
+bench: $(STAMP)
+	$(VENV)/bin/outcrop bench planners --seeds 20 --out out/bench
+
+clean:
+	rm -rf out .pytest_cache .mypy_cache .ruff_cache

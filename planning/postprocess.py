@@ -1,0 +1,162 @@
+"""Shortcut and smooth a path without losing clearance.
+
+Every new segment must keep ``min_distance_m`` from the field's undilated boxes, which
+cover the true obstacles (``SceneGeometry.field_boxes``), so a new segment is never closer
+to the true geometry than that.  A corner or a stretch whose new segment fails the check is
+kept as it was: post-processing never makes the path's clearance worse than
+min(its clearance before, min_distance_m).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from planning.field import SigmoidField, is_segment_clear, segment_clear
+
+
+def shortcut(path_W: NDArray[np.float64], field: SigmoidField, min_distance_m: float) -> NDArray:
+    """Greedy shortcutting: from each kept point jump to the farthest clear point ahead.
+
+    Parameters
+    ----------
+    path_W : (N, 3) float64, metres, world ENU
+    field : SigmoidField
+        Its undilated boxes are the obstacles checked against.
+    min_distance_m : float
+        Centre distance every new segment keeps from the boxes [m].
+
+    Returns
+    -------
+    (M, 3) float64, M <= N, a subsequence of ``path_W`` with the same end points.
+    """
+    if len(path_W) <= 2:
+        return path_W.copy()
+    keep = _shortcut_indices(np.ascontiguousarray(path_W), min_distance_m, *field.params())
+    return path_W[keep]
+
+
+def smooth(
+    path_W: NDArray[np.float64],
+    field: SigmoidField,
+    min_distance_m: float,
+    iterations: int = 3,
+    max_cut_m: float = 1.0,
+) -> NDArray:
+    """Chaikin corner cutting, each cut at most ``max_cut_m`` from its corner.
+
+    A corner P_i is replaced by two points on its adjacent segments when the chord between
+    them is clear; otherwise it stays.  Each iteration roughly halves the turn angles.
+
+    Parameters
+    ----------
+    path_W : (N, 3) float64, metres, world ENU
+    field : SigmoidField
+    min_distance_m : float
+        Centre distance every chord keeps from the boxes [m].
+    iterations : int
+    max_cut_m : float
+        Longest distance from a corner to where it is cut [m].
+
+    Returns
+    -------
+    (M, 3) float64 with the same end points.
+    """
+    path = path_W
+    for _ in range(iterations):
+        if len(path) <= 2:
+            break
+        out = [path[0]]
+        for i in range(1, len(path) - 1):
+            prev_pt, corner, next_pt = path[i - 1], path[i], path[i + 1]
+            a = _toward(corner, prev_pt, max_cut_m)
+            b = _toward(corner, next_pt, max_cut_m)
+            if is_segment_clear(field, a, b, min_distance_m):
+                out.extend((a, b))
+            else:
+                out.append(corner)
+        out.append(path[-1])
+        path = _drop_duplicates(np.array(out))
+    return path
+
+
+def _toward(corner: NDArray, other: NDArray, max_cut_m: float) -> NDArray:
+    """The point a quarter of the way from ``corner`` to ``other``, at most max_cut_m away."""
+    d = other - corner
+    length = float(np.linalg.norm(d))
+    cut = min(0.25 * length, max_cut_m)
+    return corner + d * (cut / length) if length > 0 else corner.copy()
+
+
+def _drop_duplicates(path: NDArray, tol_m: float = 1e-6) -> NDArray:
+    keep = np.ones(len(path), dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(path, axis=0), axis=1) > tol_m
+    keep[-1] = True
+    return path[keep]
+
+
+@numba.njit(cache=True)
+def _shortcut_indices(
+    path,
+    min_distance,
+    lo,
+    hi,
+    dil,
+    origin,
+    cell_m,
+    dims,
+    cell_start,
+    cell_items,
+    gamma,
+    beta,
+    radius,
+):  # pragma: no cover
+    prm = (lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius)
+    n = path.shape[0]
+    keep = [0]
+    i = 0
+    while i < n - 1:
+        # exponential search for a blocked point ahead, then bisect back to the last clear one
+        good = i + 1
+        jump = 1
+        bad = n
+        while True:
+            j = min(i + jump, n - 1)
+            if segment_clear(
+                path[i, 0],
+                path[i, 1],
+                path[i, 2],
+                path[j, 0],
+                path[j, 1],
+                path[j, 2],
+                min_distance,
+                0.02,
+                *prm,
+            ):
+                good = j
+                if j == n - 1:
+                    break
+                jump *= 2
+            else:
+                bad = j
+                break
+        while bad - good > 1:
+            mid = (good + bad) // 2
+            if segment_clear(
+                path[i, 0],
+                path[i, 1],
+                path[i, 2],
+                path[mid, 0],
+                path[mid, 1],
+                path[mid, 2],
+                min_distance,
+                0.02,
+                *prm,
+            ):
+                good = mid
+            else:
+                bad = mid
+        keep.append(good)
+        i = good
+    return np.array(keep)
