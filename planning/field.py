@@ -54,7 +54,7 @@ class FieldConfig:
 
     gamma_per_m: float = 8.0
     beta: float = 1.0
-    detection_radius_m: float = 3.0
+    detection_radius_m: float = 1.5
     offset_m: float = 0.15
 
     def __post_init__(self) -> None:
@@ -197,7 +197,7 @@ class BoxIndex:
     """
 
     def __init__(self, lo: NDArray[np.float64], hi: NDArray[np.float64], margin_m: float):
-        self.cell_m = max(float(margin_m), 0.5)
+        self.cell_m = max(float(margin_m) / 2, 0.25)
         if lo.shape[0] == 0:
             self.origin = np.zeros(3)
             self.dims = np.ones(3, dtype=np.int64)

@@ -9,15 +9,18 @@ min(its clearance before, min_distance_m).
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from planning.field import SigmoidField, is_segment_clear, segment_clear
+from planning.field import SigmoidField, segment_clear
 
 
 def shortcut(path_W: NDArray[np.float64], field: SigmoidField, min_distance_m: float) -> NDArray:
-    """Greedy shortcutting: from each kept point jump to the farthest clear point ahead.
+    """Greedy shortcutting: from each kept point jump to the farthest clear point ahead,
+    once from the start and once back from the goal.
 
     Parameters
     ----------
@@ -33,8 +36,10 @@ def shortcut(path_W: NDArray[np.float64], field: SigmoidField, min_distance_m: f
     """
     if len(path_W) <= 2:
         return path_W.copy()
-    keep = _shortcut_indices(np.ascontiguousarray(path_W), min_distance_m, *field.params())
-    return path_W[keep]
+    path = np.ascontiguousarray(path_W, dtype=np.float64)
+    forward = path[_shortcut_indices(path, min_distance_m, *field.params())]
+    backward = np.ascontiguousarray(forward[::-1])  # a second pass from the goal's end
+    return backward[_shortcut_indices(backward, min_distance_m, *field.params())][::-1].copy()
 
 
 def smooth(
@@ -63,30 +68,12 @@ def smooth(
     -------
     (M, 3) float64 with the same end points.
     """
-    path = path_W
+    path = np.ascontiguousarray(path_W, dtype=np.float64)
     for _ in range(iterations):
         if len(path) <= 2:
             break
-        out = [path[0]]
-        for i in range(1, len(path) - 1):
-            prev_pt, corner, next_pt = path[i - 1], path[i], path[i + 1]
-            a = _toward(corner, prev_pt, max_cut_m)
-            b = _toward(corner, next_pt, max_cut_m)
-            if is_segment_clear(field, a, b, min_distance_m):
-                out.extend((a, b))
-            else:
-                out.append(corner)
-        out.append(path[-1])
-        path = _drop_duplicates(np.array(out))
+        path = _drop_duplicates(_chaikin_pass(path, min_distance_m, max_cut_m, *field.params()))
     return path
-
-
-def _toward(corner: NDArray, other: NDArray, max_cut_m: float) -> NDArray:
-    """The point a quarter of the way from ``corner`` to ``other``, at most max_cut_m away."""
-    d = other - corner
-    length = float(np.linalg.norm(d))
-    cut = min(0.25 * length, max_cut_m)
-    return corner + d * (cut / length) if length > 0 else corner.copy()
 
 
 def _drop_duplicates(path: NDArray, tol_m: float = 1e-6) -> NDArray:
@@ -160,3 +147,49 @@ def _shortcut_indices(
         keep.append(good)
         i = good
     return np.array(keep)
+
+
+@numba.njit(cache=True)
+def _chaikin_pass(
+    path,
+    min_distance,
+    max_cut,
+    lo,
+    hi,
+    dil,
+    origin,
+    cell_m,
+    dims,
+    cell_start,
+    cell_items,
+    gamma,
+    beta,
+    radius,
+):  # pragma: no cover - compiled
+    """One corner-cutting pass: each corner P_i becomes the two points at most ``max_cut``
+    along its adjacent segments (a quarter of each) when the chord between them is clear."""
+    prm = (lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius)
+    n = path.shape[0]
+    out = np.empty((2 * n, 3))
+    out[0] = path[0]
+    m = 1
+    for i in range(1, n - 1):
+        a = np.empty(3)
+        b = np.empty(3)
+        for j, other in enumerate((path[i - 1], path[i + 1])):
+            d = other - path[i]
+            length = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            f = min(0.25, max_cut / length) if length > 0 else 0.0
+            if j == 0:
+                a[:] = path[i] + f * d
+            else:
+                b[:] = path[i] + f * d
+        if segment_clear(a[0], a[1], a[2], b[0], b[1], b[2], min_distance, 0.02, *prm):
+            out[m] = a
+            out[m + 1] = b
+            m += 2
+        else:
+            out[m] = path[i]
+            m += 1
+    out[m] = path[n - 1]
+    return out[: m + 1].copy()

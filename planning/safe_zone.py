@@ -180,6 +180,7 @@ def _run(
     held = np.zeros(3)
     has_side = False
     free_steps = 0
+    in_contact = False
     log_u_target = math.log(u_safe * 0.98)
     for k in range(max_steps):
         tx, ty, tz = goal[0] - x[0], goal[1] - x[1], goal[2] - x[2]
@@ -192,10 +193,14 @@ def _run(
             out[n] = goal
             return n + 1, 0, k
         gdx, gdy, gdz = tx / dist, ty / dist, tz / dist
+        # leave the boundary only once the goal lies away from the obstacle (g · ∇U < 0):
+        # stepping off it earlier would zig-zag between goal steps and slides
+        if in_contact and (gdx * gx + gdy * gy + (0.0 if planar else gdz * gz)) < 0.0:
+            in_contact = False
         # 1. a step toward the goal: a long stride in free space, else α
         stride = min(dist, max(step, min(max_stride, nearest - offset)))
         moved = False
-        for attempt in range(2):
+        for attempt in range(0 if in_contact else 2):
             s = stride if attempt == 0 else min(step, dist)
             px, py, pz = x[0] + s * gdx, x[1] + s * gdy, x[2] + s * gdz
             u1, _, _, _, _ = field_at(px, py, pz, *prm)
@@ -211,6 +216,7 @@ def _run(
                 has_side = False
         else:
             # 2. slide along the boundary: tangent to the level set, side held
+            in_contact = True
             free_steps = 0
             if planar:
                 gz = 0.0

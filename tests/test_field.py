@@ -55,7 +55,7 @@ def test_wall_at_x3_repels_toward_minus_x():
 def test_point_obstacle_is_the_box_with_lo_equal_hi():
     o = np.array([1.0, 2.0, 3.0])
     field = SigmoidField([o], [o], 0.0, CFG)
-    pts = np.random.default_rng(1).uniform(-1, 4, (50, 3))
+    pts = o + np.random.default_rng(1).uniform(-0.8, 0.8, (50, 3))  # within the radius
     g, b = CFG.gamma_per_m, CFG.beta
     thesis = b * np.prod(sigmoid(g * (pts - o)) * sigmoid(-g * (pts - o)), axis=1)  # eq. (12)
     np.testing.assert_allclose(field.value(pts), thesis, rtol=1e-9, atol=1e-9)
@@ -106,7 +106,7 @@ def test_boxes_beyond_the_detection_radius_do_not_count():
 
 
 def test_box_distance_and_segment_clearance():
-    field = SigmoidField([[3.0, -1, -1]], [[4.0, 1, 1]], 0.5, CFG)
+    field = SigmoidField([[3.0, -1, -1]], [[4.0, 1, 1]], 0.5, FieldConfig(detection_radius_m=3.0))
     d = field.box_distance([[0.0, 0, 0], [3.5, 0, 0], [3.5, 4, 0], [5.0, 3, 1], [9.0, 9, 9]])
     # capped at dilation + detection radius beyond which boxes are not seen
     np.testing.assert_allclose(d, [3.0, 0.0, 3.0, math.sqrt(1 + 4), 3.5], atol=1e-12)

@@ -35,7 +35,7 @@ def test_a_zigzag_is_one_oscillation_region_and_a_smooth_arc_none():
 
 
 def test_clearance_is_sampled_between_vertices():
-    # a segment passing through a ball of radius 1 at the origin: vertices are far, the middle is not
+    # a segment through a ball of radius 1 at the origin: the vertices are far, the middle is not
     path = np.array([[-5.0, 0, 0], [5.0, 0, 0]])
     m = path_metrics(path, lambda p: np.linalg.norm(p, axis=1) - 1.0, vehicle_radius_m=0.35)
     assert m.min_clearance_m == pytest.approx(-1.35, abs=0.06)

@@ -1,0 +1,620 @@
+"""OMPL fallback planner: RRT-Connect or Informed RRT* in an axis-aligned box of world ENU.
+
+The only module that imports ``ompl`` (STYLE.md §8).  A state x (world ENU, metres) is
+valid iff it lies inside the bounds and its clearance d(x) ≥ ``min_clearance_m``, where d
+is the caller's signed distance to the nearest obstacle surface.  A straight segment
+a → b is valid iff the n + 1 points
+
+    p_k = a + (k / n) (b − a),   k = 0 … n,   n = ⌈|b − a| / resolution_m⌉
+
+are valid (the same points :func:`segment_points` returns, used for the final re-check).
+
+Speed.  OMPL calls back into Python for every validity query, so the adapter keeps the
+number of calls low:
+
+* a Python :class:`ompl.base.MotionValidator` checks a whole segment per call, instead of
+  OMPL's discrete validator calling the state checker once per point;
+* d is 1-Lipschitz (|d(x) − d(y)| ≤ |x − y| for a true distance), so a point with
+  d(p_k) ≥ m proves every grid point within d(p_k) − m of it valid without evaluating it.
+  With a fast single-point function the segment is marched from b to a, jumping
+  ⌊(d − m) / step⌋ + 1 grid points per evaluation (sphere tracing on the grid); with only
+  the vectorised function a coarse pass and one pass over the points it left unproven
+  cost two calls per segment.  Both give exactly the answer of checking every p_k;
+* repeated segments (the simplifier re-checks its path) are answered from a memo.
+
+Determinism.  Every OMPL sampler draws its seed from one process-wide seed generator.
+``RNG.setSeed`` can be called again after sampling started: OMPL then logs "Random number
+generation already started", keeps reporting the first seed from ``getSeed`` but does
+re-seed the generator, so setting it right before the space, planner and simplifier are
+created gives the same samples for the same seed in one process (tested).  The run ends
+after ``max_checks`` validity queries, not after a time; the wall-clock limit is only a
+safety net, and a result it cut short says so in its reason.
+
+References: Kuffner & LaValle, "RRT-Connect", ICRA 2000; Gammell et al., "Informed RRT*",
+IROS 2014; Sucan, Moll & Kavraki, "The Open Motion Planning Library", IEEE RAM 2012;
+Hart, "Sphere tracing", The Visual Computer 1996 (the Lipschitz march).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from planning.result import PlanResult, PlanStatus
+
+__all__ = ["PLANNER_NAMES", "OmplConfig", "plan_ompl", "segment_points"]
+
+PLANNER_NAMES: tuple[str, ...] = ("rrt-connect", "informed-rrt-star")
+"""Planners :class:`OmplConfig` accepts: RRT-Connect (fast, first solution) and Informed
+RRT* (asymptotically optimal in path length, runs until the check budget is spent)."""
+
+ClearanceFn = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+PointClearanceFn = Callable[[float, float, float], float]
+
+# OMPL's seed generator and log level are process-wide: one planning query at a time.
+_OMPL_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class OmplConfig:
+    """Parameters of one OMPL query.
+
+    Attributes
+    ----------
+    planner : str
+        One of :data:`PLANNER_NAMES`.  ``"rrt-connect"`` stops at its first exact
+        solution; ``"informed-rrt-star"`` keeps improving until ``max_checks`` is spent.
+    max_checks : int
+        Budget of validity queries (one state check or one segment check each, planner and
+        simplifier together): the deterministic termination.  RRT-Connect needs a few
+        hundred in a forest and up to ~15 000 through a 2 m window; Informed RRT* uses all
+        of it (≈ 10 µs per query with a fast point function).
+    time_limit_s : float
+        Wall-clock safety net [s]; a run it stops is no longer reproducible (the reason
+        says so).
+    seed : int
+        Seed of OMPL's random number generator, 0 ≤ seed < 2**31 − 1.
+    simplify : bool
+        Shorten an exact path with OMPL's path simplifier (shortcuts, vertex reduction,
+        B-spline smoothing); the result is re-checked and dropped if it fails.
+    resolution_m : float
+        Spacing of the points checked along a segment [m].
+    range_m : float or None
+        Longest tree extension [m]; None keeps OMPL's default (20 % of the bounds'
+        diagonal).
+    assume_lipschitz : bool
+        Let a point's clearance prove its neighbours (valid when ``clearance_fn`` is a
+        true distance, |d(x) − d(y)| ≤ |x − y|).  False checks every point.
+    """
+
+    planner: str = "rrt-connect"
+    max_checks: int = 50_000
+    time_limit_s: float = 5.0
+    seed: int = 0
+    simplify: bool = True
+    resolution_m: float = 0.1
+    range_m: float | None = None
+    assume_lipschitz: bool = True
+
+    def __post_init__(self) -> None:
+        if self.planner not in PLANNER_NAMES:
+            raise ValueError(
+                f"OmplConfig.planner must be one of {', '.join(PLANNER_NAMES)}; "
+                f"got {self.planner!r}"
+            )
+        if isinstance(self.max_checks, bool) or not isinstance(self.max_checks, (int, np.integer)):
+            raise ValueError(f"OmplConfig.max_checks must be an int, got {self.max_checks!r}")
+        if self.max_checks < 1:
+            raise ValueError(f"OmplConfig.max_checks must be >= 1, got {self.max_checks}")
+        if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
+            raise ValueError(
+                f"OmplConfig.time_limit_s must be finite and > 0, got {self.time_limit_s!r}"
+            )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
+            raise ValueError(f"OmplConfig.seed must be an int, got {self.seed!r}")
+        if not 0 <= self.seed < 2**31 - 1:
+            raise ValueError(f"OmplConfig.seed must be in [0, 2**31 - 1), got {self.seed}")
+        if not (math.isfinite(self.resolution_m) and self.resolution_m > 0):
+            raise ValueError(
+                f"OmplConfig.resolution_m must be finite and > 0, got {self.resolution_m!r}"
+            )
+        if self.range_m is not None and not (math.isfinite(self.range_m) and self.range_m > 0):
+            raise ValueError(
+                f"OmplConfig.range_m must be None or finite and > 0, got {self.range_m!r}"
+            )
+
+
+def segment_points(a_W: ArrayLike, b_W: ArrayLike, resolution_m: float) -> NDArray[np.float64]:
+    """The points at which a segment is checked.
+
+    Parameters
+    ----------
+    a_W, b_W : array-like, shape (3,), metres, world ENU
+        Segment end points.
+    resolution_m : float
+        Largest spacing of the points [m].
+
+    Returns
+    -------
+    (n + 1, 3) float64, metres, world ENU
+        p_k = a + (k / n)(b − a) for k = 0 … n with n = max(1, ⌈|b − a| / resolution_m⌉).
+    """
+    a = np.asarray(a_W, dtype=np.float64)
+    b = np.asarray(b_W, dtype=np.float64)
+    n = _n_steps(float(np.linalg.norm(b - a)), resolution_m)
+    t = np.arange(n + 1, dtype=np.float64) / n
+    return a + t[:, None] * (b - a)
+
+
+def _n_steps(length_m: float, resolution_m: float) -> int:
+    """Number of sub-segments n = max(1, ⌈length / resolution⌉) of a checked segment."""
+    return max(1, math.ceil(length_m / resolution_m - 1e-9))
+
+
+class _Oracle:
+    """Answers OMPL's validity queries and counts them.
+
+    Parameters
+    ----------
+    clearance_fn : callable, (N, 3) float64 -> (N,) float64
+        Signed clearance [m] of points in world ENU.
+    point_clearance_fn : callable (x, y, z) -> float, or None
+        The same for one point; when given it answers state checks and drives the
+        Lipschitz march along segments.
+    min_clearance_m : float
+        Required clearance m [m].
+    resolution_m : float
+        Point spacing along segments [m].
+    lo_W, hi_W : (3,) float64, metres, world ENU
+        Bounds.
+    lipschitz : bool
+        Use d(p) − m as a proof radius for neighbouring points.
+    max_queries : int
+        Budget after which :meth:`should_stop` is True.
+    deadline_s : float
+        ``time.perf_counter()`` value after which :meth:`should_stop` is True.
+    coarse_m : float
+        Spacing of the first, coarse pass of the vectorised check [m].
+    """
+
+    def __init__(
+        self,
+        clearance_fn: ClearanceFn,
+        point_clearance_fn: PointClearanceFn | None,
+        min_clearance_m: float,
+        resolution_m: float,
+        lo_W: NDArray[np.float64],
+        hi_W: NDArray[np.float64],
+        lipschitz: bool,
+        max_queries: int,
+        deadline_s: float,
+        coarse_m: float = 1.0,
+    ) -> None:
+        self._fn = clearance_fn
+        self._pfn = point_clearance_fn
+        self._m = float(min_clearance_m)
+        self._res = float(resolution_m)
+        self._lo = tuple(float(v) for v in lo_W)
+        self._hi = tuple(float(v) for v in hi_W)
+        self._lipschitz = lipschitz
+        self._max_queries = max_queries
+        self._deadline_s = deadline_s
+        self._coarse_m = max(coarse_m, resolution_m)
+        self._memo: dict[tuple[float, ...], bool] = {}
+        self.queries = 0
+        """Validity queries answered (states and segments)."""
+        self.evaluations = 0
+        """Clearance values computed (points not proven by the Lipschitz bound)."""
+        self.timed_out = False
+        self.error: BaseException | None = None
+
+    # -- termination ------------------------------------------------------------------
+    def should_stop(self) -> bool:
+        """The planner termination condition: budget spent, deadline passed or an error."""
+        if self.queries >= self._max_queries or self.error is not None:
+            return True
+        if time.perf_counter() > self._deadline_s:
+            self.timed_out = True
+            return True
+        return False
+
+    # -- queries ----------------------------------------------------------------------
+    def _inside(self, x: float, y: float, z: float) -> bool:
+        lo, hi = self._lo, self._hi
+        return lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]
+
+    def is_state_valid(self, state: Any) -> bool:
+        """OMPL state validity checker; any exception stops planning and is re-raised."""
+        self.queries += 1
+        try:
+            x, y, z = state[0], state[1], state[2]
+            if not self._inside(x, y, z):
+                return False
+            self.evaluations += 1
+            if self._pfn is not None:
+                d = float(self._pfn(x, y, z))
+            else:
+                d = float(self._fn(np.array([[x, y, z]]))[0])
+            return d >= self._m
+        except BaseException as exc:  # re-raised by plan_ompl once OMPL has returned
+            self.error = self.error or exc
+            return False
+
+    def is_motion_valid(self, s1: Any, s2: Any) -> bool:
+        """OMPL motion validator: is the straight segment s1 → s2 valid at the resolution."""
+        self.queries += 1
+        try:
+            a = (s1[0], s1[1], s1[2])
+            b = (s2[0], s2[1], s2[2])
+            key = a + b if a <= b else b + a
+            known = self._memo.get(key)
+            if known is not None:
+                return known
+            if not (self._inside(*a) and self._inside(*b)):
+                valid = False  # the box is convex: end points inside => segment inside
+            elif self._pfn is not None and self._lipschitz:
+                valid = self._march(a, b)
+            else:
+                valid = self._batch(a, b)
+            self._memo[key] = valid
+            return valid
+        except BaseException as exc:  # re-raised by plan_ompl once OMPL has returned
+            self.error = self.error or exc
+            return False
+
+    # -- segment checks ---------------------------------------------------------------
+    def _march(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
+        """Lipschitz march over the grid points from b back to a with the point function."""
+        pfn, m = self._pfn, self._m
+        if pfn is None:
+            return self._batch(a, b)
+        ax, ay, az = a
+        ux, uy, uz = b[0] - ax, b[1] - ay, b[2] - az
+        length = math.sqrt(ux * ux + uy * uy + uz * uz)
+        n = _n_steps(length, self._res)
+        step = length / n
+        k = n
+        evaluations = 0
+        valid = True
+        while k >= 0:
+            t = k / n
+            d = float(pfn(ax + t * ux, ay + t * uy, az + t * uz))
+            evaluations += 1
+            if not d >= m:  # also rejects NaN
+                valid = False
+                break
+            if step == 0.0:
+                break
+            proven = (d - m) / step  # grid points below k proven valid by |∇d| ≤ 1
+            if proven >= k:
+                break
+            k -= int(proven) + 1
+        self.evaluations += evaluations
+        return valid
+
+    def _batch(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
+        """Vectorised check: a coarse pass, then the grid points it did not prove."""
+        fn, m = self._fn, self._m
+        a_ = np.array(a)
+        ab = np.array(b) - a_
+        length = float(np.linalg.norm(ab))
+        n = _n_steps(length, self._res)
+        if not self._lipschitz:
+            k = np.arange(n + 1)
+            self.evaluations += n + 1
+            return bool(np.all(fn(a_ + (k / n)[:, None] * ab) >= m))
+        step = length / n
+        stride = max(1, int(self._coarse_m / step)) if step > 0 else n
+        coarse = np.arange(0, n + 1, stride)
+        if coarse[-1] != n:
+            coarse = np.append(coarse, n)
+        d = np.asarray(fn(a_ + (coarse / n)[:, None] * ab), dtype=np.float64)
+        self.evaluations += coarse.size
+        if not np.all(d >= m):
+            return False
+        if coarse.size == 1 or step == 0.0:
+            return True
+        # reach[i]: grid points proven on each side of coarse[i]; gaps between coarse
+        # points keep the indices (coarse[i] + reach[i], coarse[i+1] - reach[i+1]) open.
+        reach = np.floor(np.minimum((d - m) / step, n)).astype(np.int64)
+        first = coarse[:-1] + reach[:-1] + 1
+        count = np.maximum(coarse[1:] - reach[1:] - first, 0)
+        total = int(count.sum())
+        if total == 0:
+            return True
+        offsets = np.cumsum(count) - count
+        rest = np.repeat(first - offsets, count) + np.arange(total)
+        self.evaluations += total
+        return bool(np.all(fn(a_ + (rest / n)[:, None] * ab) >= m))
+
+
+class _PyMotionValidator(ob.MotionValidator):
+    """Forwards OMPL's segment checks to one Python callable (one call per segment)."""
+
+    def __init__(self, si: Any, check: Callable[[Any, Any], bool]) -> None:
+        super().__init__(si)
+        self._check = check
+
+    def checkMotion(self, s1: Any, s2: Any) -> bool:  # OMPL's (camel-case) name
+        return self._check(s1, s2)
+
+
+def _check_vector(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Convert to a finite (3,) float64 array or raise ValueError quoting what came in."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be a finite array of shape (3,), got {arr!r}")
+    return arr
+
+
+def _path_array(path: Any) -> NDArray[np.float64]:
+    """Copy an OMPL PathGeometric's states into an (N, 3) array."""
+    states = path.getStates()
+    out = np.empty((len(states), 3), dtype=np.float64)
+    for i, s in enumerate(states):
+        out[i] = (s[0], s[1], s[2])
+    return out
+
+
+def _path_is_valid(
+    path_W: NDArray[np.float64],
+    clearance_fn: ClearanceFn,
+    min_clearance_m: float,
+    resolution_m: float,
+    lo_W: NDArray[np.float64],
+    hi_W: NDArray[np.float64],
+) -> bool:
+    """Check every segment point (see :func:`segment_points`) with one batched call."""
+    if path_W.shape[0] < 2:
+        return False
+    pts = np.concatenate(
+        [segment_points(a, b, resolution_m) for a, b in zip(path_W[:-1], path_W[1:], strict=True)]
+    )
+    if np.any(pts < lo_W) or np.any(pts > hi_W):
+        return False
+    return bool(np.all(np.asarray(clearance_fn(pts)) >= min_clearance_m))
+
+
+def _detached(error: BaseException) -> BaseException:
+    """The error raised in a callback, its frames' locals cleared.
+
+    A callback's frame links (``f_back``) to the finished frames that called OMPL, whose
+    locals own the OMPL objects; a caller keeping the traceback would keep them alive to
+    interpreter exit, where nanobind reports them as leaks.  File and line stay.
+    """
+    tb = error.__traceback__
+    frame = tb.tb_frame if tb is not None else None
+    traceback.clear_frames(tb)
+    while frame is not None:
+        try:
+            frame.clear()
+        except RuntimeError:  # still executing: plan_ompl itself, which owns no OMPL object
+            break
+        frame = frame.f_back
+    return error
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """What one OMPL run produced, as plain Python data (no OMPL object survives)."""
+
+    status: str  # OMPL's PlannerStatus string
+    raw_W: NDArray[np.float64]
+    simplified_W: NDArray[np.float64] | None
+    goal_gap_m: float
+
+
+def _run_ompl(
+    start_W: NDArray[np.float64],
+    goal_W: NDArray[np.float64],
+    lo_W: NDArray[np.float64],
+    hi_W: NDArray[np.float64],
+    oracle: _Oracle,
+    config: OmplConfig,
+) -> _Outcome:
+    """Build the OMPL problem, solve and simplify it; every OMPL object dies on return."""
+    ou.RNG.setSeed(int(config.seed) + 1)  # OMPL seeds must be > 0; before any OMPL object
+    space = ob.RealVectorStateSpace(3)
+    bounds = ob.RealVectorBounds(3)
+    for i in range(3):
+        bounds.setLow(i, float(lo_W[i]))
+        bounds.setHigh(i, float(hi_W[i]))
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(oracle.is_state_valid)
+    si.setMotionValidator(_PyMotionValidator(si, oracle.is_motion_valid))
+    ss = og.SimpleSetup(si)
+    start, goal = si.allocState(), si.allocState()
+    for i in range(3):
+        start[i] = float(start_W[i])
+        goal[i] = float(goal_W[i])
+    ss.setStartAndGoalStates(start, goal)
+    planner: Any
+    if config.planner == "rrt-connect":
+        planner = og.RRTConnect(si)
+    else:
+        planner = og.InformedRRTstar(si)
+        ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+    if config.range_m is not None:
+        planner.setRange(config.range_m)
+    ss.setPlanner(planner)
+    ptc = ob.PlannerTerminationCondition(oracle.should_stop)
+    status = ss.solve(ptc).asString()
+    raw = np.empty((0, 3))
+    simplified = None
+    gap = math.inf
+    if ss.haveSolutionPath() and oracle.error is None:
+        raw = _path_array(ss.getSolutionPath())
+        gap = float(np.linalg.norm(raw[-1] - goal_W)) if raw.size else math.inf
+        if config.simplify and status == "Exact solution" and raw.shape[0] > 2:
+            ss.simplifySolution(ptc)  # at least one full round, then while budget is left
+            simplified = _path_array(ss.getSolutionPath())
+    return _Outcome(status=status, raw_W=raw, simplified_W=simplified, goal_gap_m=gap)
+
+
+def plan_ompl(
+    start_W: ArrayLike,
+    goal_W: ArrayLike,
+    bounds_min_W: ArrayLike,
+    bounds_max_W: ArrayLike,
+    clearance_fn: ClearanceFn,
+    min_clearance_m: float,
+    config: OmplConfig = OmplConfig(),  # noqa: B008 - frozen, hence safe to share
+    point_clearance_fn: PointClearanceFn | None = None,
+) -> PlanResult:
+    """Plan a collision-free straight-segment path with OMPL.
+
+    When the straight segment start → goal is valid it is returned at once (it is the
+    shortest path; OMPL is not run).  Otherwise OMPL plans with ``config.planner`` until
+    an exact solution (RRT-Connect) or until ``config.max_checks`` validity queries are
+    spent, and an exact path is simplified and re-checked.
+
+    Parameters
+    ----------
+    start_W, goal_W : array-like, shape (3,), metres, world ENU
+        Start and goal positions.
+    bounds_min_W, bounds_max_W : array-like, shape (3,), metres, world ENU
+        Corners of the axis-aligned box the path must stay in (min < max on every axis).
+    clearance_fn : callable, (N, 3) float64 -> (N,) float64 [m]
+        Signed distance from each point (world ENU) to the nearest obstacle surface,
+        vectorised.  With ``config.assume_lipschitz`` it must be 1-Lipschitz (a true
+        distance, possibly capped).
+    min_clearance_m : float
+        A state is valid iff its clearance is ≥ this [m] and it lies inside the bounds.
+    config : OmplConfig
+        Planner, budget, seed, simplification and resolution.
+    point_clearance_fn : callable (x, y, z) -> float, optional
+        A fast single-point version of ``clearance_fn`` (e.g. a numba function): with it
+        state checks and the Lipschitz march run on single points, which is much faster.
+
+    Returns
+    -------
+    PlanResult
+        ``status`` EXACT with ``path_W`` (N, 3) from start to goal, every segment valid at
+        ``config.resolution_m`` (re-checked with ``clearance_fn``); APPROXIMATE with the
+        path OMPL got closest with (not re-checked); TIMEOUT with an empty path when
+        nothing was found; START_IN_COLLISION / GOAL_IN_COLLISION when an end point is
+        invalid; INVALID_SCENE when the exact path fails the re-check (``clearance_fn``
+        is then not 1-Lipschitz).  ``iterations`` counts the validity queries.
+
+    Raises
+    ------
+    ValueError
+        On malformed inputs (shapes, non-finite values, empty bounds, a clearance function
+        returning the wrong shape or disagreeing with ``point_clearance_fn``), or an error
+        raised inside ``clearance_fn`` while OMPL was running (re-raised as is).
+    """
+    t0 = time.perf_counter()
+    start = _check_vector(start_W, "start_W")
+    goal = _check_vector(goal_W, "goal_W")
+    lo = _check_vector(bounds_min_W, "bounds_min_W")
+    hi = _check_vector(bounds_max_W, "bounds_max_W")
+    if not np.all(lo < hi):
+        raise ValueError(f"bounds_min_W must be < bounds_max_W on every axis, got {lo} / {hi}")
+    if not (math.isfinite(min_clearance_m) and min_clearance_m >= 0):
+        raise ValueError(f"min_clearance_m must be finite and >= 0, got {min_clearance_m!r}")
+    ends = np.asarray(clearance_fn(np.stack([start, goal])), dtype=np.float64)
+    if ends.shape != (2,):
+        raise ValueError(
+            f"clearance_fn must map (N, 3) points to shape (N,); got {ends.shape} for N = 2"
+        )
+    if point_clearance_fn is not None:
+        d_start = float(point_clearance_fn(*start))
+        if not (d_start == ends[0] or abs(d_start - ends[0]) <= 1e-6):
+            raise ValueError(
+                f"point_clearance_fn gives {d_start!r} m at the start, clearance_fn "
+                f"{ends[0]!r} m: they must be the same function"
+            )
+
+    def result(
+        status: PlanStatus, path: NDArray[np.float64], reason: str | None, queries: int = 0
+    ) -> PlanResult:
+        return PlanResult(
+            status=status,
+            planner=config.planner,
+            path_W=np.ascontiguousarray(path, dtype=np.float64).reshape(-1, 3),
+            reason=reason,
+            time_ms=(time.perf_counter() - t0) * 1e3,
+            iterations=queries,
+        )
+
+    empty = np.empty((0, 3))
+    for name, point, d, status in (
+        ("start", start, ends[0], PlanStatus.START_IN_COLLISION),
+        ("goal", goal, ends[1], PlanStatus.GOAL_IN_COLLISION),
+    ):
+        if np.any(point < lo) or np.any(point > hi):
+            return result(
+                status,
+                empty,
+                f"{name} {point.tolist()} lies outside the bounds {lo.tolist()} .. {hi.tolist()}",
+            )
+        if not d >= min_clearance_m:
+            return result(
+                status, empty, f"{name} clearance {d:.3f} m < required {min_clearance_m:.3f} m"
+            )
+
+    oracle = _Oracle(
+        clearance_fn,
+        point_clearance_fn,
+        min_clearance_m,
+        config.resolution_m,
+        lo,
+        hi,
+        lipschitz=config.assume_lipschitz,
+        max_queries=int(config.max_checks),
+        deadline_s=t0 + config.time_limit_s,
+    )
+    direct = oracle.is_motion_valid(start, goal)
+    if oracle.error is not None:
+        raise _detached(oracle.error)
+    if direct:  # the straight line is valid, hence optimal: OMPL is not needed
+        return result(PlanStatus.EXACT, np.stack([start, goal]), None, oracle.queries)
+    with _OMPL_LOCK:
+        previous_level = ou.getLogLevel()
+        ou.setLogLevel(ou.LOG_NONE)  # OMPL's console chatter stays out of the CLI output
+        try:
+            outcome = _run_ompl(start, goal, lo, hi, oracle, config)
+        finally:
+            ou.setLogLevel(previous_level)
+    if oracle.error is not None:
+        raise _detached(oracle.error)
+    q = oracle.queries
+    cut = (
+        f"the {config.time_limit_s:g} s wall-clock safety net"
+        if oracle.timed_out
+        else f"{q} of {config.max_checks} validity checks"
+    )
+
+    if outcome.status == "Exact solution":
+        args = (clearance_fn, min_clearance_m, config.resolution_m, lo, hi)
+        if outcome.simplified_W is not None and _path_is_valid(outcome.simplified_W, *args):
+            return result(PlanStatus.EXACT, outcome.simplified_W, None, q)
+        if _path_is_valid(outcome.raw_W, *args):
+            return result(PlanStatus.EXACT, outcome.raw_W, None, q)
+        return result(
+            PlanStatus.INVALID_SCENE,
+            empty,
+            "the exact path fails the re-check at resolution_m: clearance_fn is "
+            "not 1-Lipschitz; use OmplConfig(assume_lipschitz=False)",
+            q,
+        )
+    if outcome.status == "Approximate solution" and outcome.raw_W.shape[0] > 0:
+        return result(
+            PlanStatus.APPROXIMATE,
+            outcome.raw_W,
+            f"approximate path ends {outcome.goal_gap_m:.2f} m from the goal after {cut}",
+            q,
+        )
+    return result(PlanStatus.TIMEOUT, empty, f"no path after {cut} (OMPL: {outcome.status})", q)

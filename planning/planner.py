@@ -1,0 +1,290 @@
+"""The default planner and the one entry point that plans a scene with any planner.
+
+Default (``safe-zone``): the safe-zone planner on the sigmoid field; when it is stuck (no
+progress over a window, or its step budget spent) OMPL plans from where it got stuck (the
+last point of its path that still has the requested true clearance) to the goal and the two
+paths are spliced.  The result is shortcut and smoothed against boxes that cover the true
+geometry, and finally checked against the true geometry itself; a path that fails that
+check is replaced by an OMPL path from the start.  The JSON of ``outcrop plan`` is
+:meth:`PlanOutcome.to_json`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+from dataclasses import field as dc_field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planning.field import FieldConfig, SigmoidField
+from planning.gradient import GradientConfig, plan_gradient
+from planning.metrics import PathMetrics, path_metrics, sample_path
+from planning.moving_points import MovingPointsConfig, plan_moving_points
+from planning.ompl_planner import OmplConfig, plan_ompl
+from planning.postprocess import shortcut, smooth
+from planning.result import PlanResult, PlanStatus
+from planning.safe_zone import SafeZoneConfig, plan_safe_zone
+from planning.scene import Scene
+
+PLANNERS = ("safe-zone", "moving-points", "gradient", "ompl")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Everything that shapes one planning query.
+
+    Attributes
+    ----------
+    planner : str
+        One of ``PLANNERS``; ``safe-zone`` is the default with OMPL fallback.
+    clearance_m : float
+        Distance to keep from every obstacle surface beyond the vehicle radius [m].
+    resolution_m : float or None
+        Voxel size of the boxes the field is built from [m]; None picks it from the size
+        of the scene and ``max_boxes`` (see :func:`field_boxes`).
+    max_boxes : int
+        Box budget of the automatic resolution.
+    fallback : bool
+        ``safe-zone`` only: fall back to OMPL when stuck (off = the thesis's planner alone).
+    postprocess : bool
+        Shortcut and smooth the default planner's path.
+    tolerance_m : float
+        How far below the requested clearance a path may dip before it is rejected [m].
+    """
+
+    planner: str = "safe-zone"
+    clearance_m: float = 0.5
+    resolution_m: float | None = None
+    max_boxes: int = 3000
+    fallback: bool = True
+    postprocess: bool = True
+    tolerance_m: float = 0.05
+    field: FieldConfig = dc_field(default_factory=FieldConfig)
+    safe_zone: SafeZoneConfig = dc_field(default_factory=SafeZoneConfig)
+    gradient: GradientConfig = dc_field(default_factory=GradientConfig)
+    moving_points: MovingPointsConfig = dc_field(default_factory=MovingPointsConfig)
+    ompl: OmplConfig = dc_field(default_factory=OmplConfig)
+
+    def __post_init__(self) -> None:
+        if self.planner not in PLANNERS:
+            raise ValueError(f"planner must be one of {', '.join(PLANNERS)}; got {self.planner!r}")
+        if not (math.isfinite(self.clearance_m) and self.clearance_m >= 0):
+            raise ValueError(f"clearance_m must be finite and >= 0, got {self.clearance_m!r}")
+        if self.resolution_m is not None and not (
+            math.isfinite(self.resolution_m) and self.resolution_m > 0
+        ):
+            raise ValueError(f"resolution_m must be finite and > 0, got {self.resolution_m!r}")
+
+
+@dataclass(frozen=True)
+class PlanOutcome:
+    """A planner's result with its metrics, as ``outcrop plan`` reports it."""
+
+    result: PlanResult
+    metrics: PathMetrics
+    requested_clearance_m: float
+
+    @property
+    def is_success(self) -> bool:
+        """EXACT, collision-free, and within tolerance of the requested clearance."""
+        return self.result.is_exact and self.metrics.is_collision_free
+
+    def to_json(self) -> dict:
+        r, m = self.result, self.metrics
+        return {
+            "status": r.status.value,
+            "planner": r.planner,
+            "fallback": r.fallback,
+            "path": [[round(float(v), 4) for v in p] for p in r.path_W],
+            "length_m": round(m.length_m, 3),
+            "min_clearance_m": None
+            if math.isnan(m.min_clearance_m)
+            else round(m.min_clearance_m, 3),
+            "time_ms": round(r.time_ms, 3),
+            "metrics": {
+                "max_turn_deg": round(m.max_turn_deg, 2),
+                "turns_over_30deg": m.turns_over_30deg,
+                "oscillation_regions": m.oscillation_regions,
+                "converged": r.is_exact,
+                "requested_clearance_m": self.requested_clearance_m,
+                "iterations": r.iterations,
+                "reason": r.reason,
+            },
+        }
+
+
+def field_boxes(scene: Scene, config: PlannerConfig) -> tuple[NDArray, NDArray]:
+    """The obstacle boxes of ``scene`` for the field, (lo (K, 3), hi (K, 3)) [m].
+
+    With ``config.resolution_m`` unset the voxel size starts at the obstacles' extent / 400
+    (0.1 m at least) and grows by half until at most ``max_boxes`` boxes remain (curved
+    surfaces need many boxes, and every field query pays for the boxes near it), up to 1 m.
+    """
+    if not scene.obstacles:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    if config.resolution_m is not None:
+        return scene.geometry.field_boxes(config.resolution_m)
+    extent = float(np.max(scene.geometry.obstacles_max_W - scene.geometry.obstacles_min_W))
+    resolution = float(np.clip(extent / 400.0, 0.1, 1.0))
+    lo, hi = scene.geometry.field_boxes(resolution)
+    while len(lo) > config.max_boxes and resolution < 1.0:
+        resolution = min(1.0, resolution * 1.5)
+        lo, hi = scene.geometry.field_boxes(resolution)
+    return lo, hi
+
+
+def build_field(scene: Scene, config: PlannerConfig) -> SigmoidField:
+    """The sigmoid field of ``scene``: its obstacle boxes plus six slabs that hold the bounds.
+
+    The boxes are dilated by radius + clearance − offset.  The bound slabs sit that same
+    distance outside the bounds, so their dilated faces lie on the bounds.
+    """
+    dilation = max(scene.vehicle_radius_m + config.clearance_m - config.field.offset_m, 0.0)
+    lo, hi = field_boxes(scene, config)
+    slab_lo, slab_hi = _bound_slabs(scene.bounds_min_W - dilation, scene.bounds_max_W + dilation)
+    return SigmoidField(np.vstack([lo, slab_lo]), np.vstack([hi, slab_hi]), dilation, config.field)
+
+
+def obstacle_boxes(field_: SigmoidField) -> tuple[NDArray, NDArray]:
+    """The obstacle boxes of a field made by :func:`build_field`, without the bound slabs."""
+    return field_.lo_W[:-_N_SLABS], field_.hi_W[:-_N_SLABS]
+
+
+_N_SLABS = 6
+
+
+def _bound_slabs(bmin: NDArray, bmax: NDArray, thickness_m: float = 1.0) -> tuple[NDArray, NDArray]:
+    los, his = [], []
+    for axis in range(3):
+        for side in (0, 1):
+            lo, hi = bmin - thickness_m, bmax + thickness_m
+            if side == 0:
+                hi[axis] = bmin[axis]
+            else:
+                lo[axis] = bmax[axis]
+            los.append(lo)
+            his.append(hi)
+    return np.array(los), np.array(his)
+
+
+def plan_scene(
+    scene: Scene, config: PlannerConfig | None = None, field_: SigmoidField | None = None
+) -> PlanOutcome:
+    """Plan from ``scene.start_W`` to ``scene.goal_W`` with the configured planner.
+
+    Parameters
+    ----------
+    scene : Scene
+    config : PlannerConfig, optional
+    field_ : SigmoidField, optional
+        A field already built for this scene and config (benchmarks reuse it).
+
+    Returns
+    -------
+    PlanOutcome
+        START_IN_COLLISION / GOAL_IN_COLLISION (no path) when the start or goal lies closer
+        to an obstacle than vehicle radius + clearance; otherwise the planner's result.
+    """
+    cfg = config or PlannerConfig()
+    required = scene.vehicle_radius_m + cfg.clearance_m
+    name = cfg.ompl.planner if cfg.planner == "ompl" else cfg.planner
+    ends = scene.geometry.signed_distance(np.vstack([scene.start_W, scene.goal_W]))
+    for which, d, status in (
+        ("start", ends[0], PlanStatus.START_IN_COLLISION),
+        ("goal", ends[1], PlanStatus.GOAL_IN_COLLISION),
+    ):
+        if d < required:
+            reason = (
+                f"{which} is {d:.2f} m from an obstacle surface, closer than vehicle "
+                f"radius {scene.vehicle_radius_m:g} m + clearance {cfg.clearance_m:g} m"
+            )
+            return _outcome(scene, cfg, PlanResult(status, name, np.zeros((0, 3)), reason))
+    fld = field_ if field_ is not None else build_field(scene, cfg)
+    t0 = time.perf_counter()
+    if cfg.planner == "gradient":
+        result = plan_gradient(fld, scene.start_W, scene.goal_W, cfg.gradient)
+    elif cfg.planner == "moving-points":
+        result = plan_moving_points(fld, scene.start_W, scene.goal_W, cfg.moving_points)
+    elif cfg.planner == "ompl":
+        result = _ompl(scene, scene.start_W, cfg, required)
+    else:
+        result = _default(scene, fld, cfg, required)
+    return _outcome(scene, cfg, replace(result, time_ms=(time.perf_counter() - t0) * 1e3))
+
+
+def _outcome(scene: Scene, cfg: PlannerConfig, result: PlanResult) -> PlanOutcome:
+    metrics = path_metrics(result.path_W, scene.geometry.signed_distance, scene.vehicle_radius_m)
+    return PlanOutcome(result, metrics, cfg.clearance_m)
+
+
+def _ompl(scene: Scene, start: NDArray, cfg: PlannerConfig, required: float) -> PlanResult:
+    return plan_ompl(
+        start,
+        scene.goal_W,
+        scene.bounds_min_W,
+        scene.bounds_max_W,
+        scene.geometry.signed_distance,
+        required,
+        cfg.ompl,
+        point_clearance_fn=lambda x, y, z: scene.geometry.nearest_distance((x, y, z)),
+    )
+
+
+def _default(scene: Scene, fld: SigmoidField, cfg: PlannerConfig, required: float) -> PlanResult:
+    box_distance = required - 0.5 * cfg.tolerance_m
+    raw = plan_safe_zone(fld, scene.start_W, scene.goal_W, box_distance, cfg.safe_zone)
+    if not cfg.fallback:
+        return raw
+    if raw.is_exact:
+        path, fallback = raw.path_W, None
+    else:
+        spliced = _splice_fallback(scene, raw.path_W, cfg, required)
+        if isinstance(spliced, PlanResult):
+            return replace(spliced, planner="safe-zone", fallback=cfg.ompl.planner)
+        path, fallback = spliced, cfg.ompl.planner
+    final = _postprocess(path, fld, cfg, box_distance)
+    if _clearance_ok(scene, fld, final, required - cfg.tolerance_m):
+        return PlanResult(PlanStatus.EXACT, "safe-zone", final, None, fallback, 0.0, raw.iterations)
+    # the field-following path grazed the true geometry: plan the whole query with OMPL
+    whole = _ompl(scene, scene.start_W, cfg, required)
+    path = _postprocess(whole.path_W, fld, cfg, box_distance) if whole.is_exact else whole.path_W
+    if whole.is_exact and not _clearance_ok(scene, fld, path, required - cfg.tolerance_m):
+        path = whole.path_W
+    return replace(whole, planner="safe-zone", fallback=cfg.ompl.planner, path_W=path)
+
+
+def _splice_fallback(
+    scene: Scene, raw_path: NDArray, cfg: PlannerConfig, required: float
+) -> NDArray | PlanResult:
+    """OMPL from the last raw point with the required true clearance; the spliced path."""
+    d = scene.geometry.signed_distance(raw_path)
+    ok = np.flatnonzero(d >= required)
+    cut = int(ok[-1]) if len(ok) else 0
+    head = raw_path[: cut + 1]
+    tail = _ompl(scene, head[-1], cfg, required)
+    if not tail.is_exact and cut > 0:
+        head = raw_path[:1]
+        tail = _ompl(scene, scene.start_W, cfg, required)
+    if not tail.is_exact:
+        return tail
+    return np.vstack([head, tail.path_W[1:]])
+
+
+def _postprocess(
+    path: NDArray, fld: SigmoidField, cfg: PlannerConfig, box_distance: float
+) -> NDArray:
+    if not cfg.postprocess:
+        return path
+    return smooth(shortcut(path, fld, box_distance), fld, box_distance)
+
+
+def _clearance_ok(scene: Scene, fld: SigmoidField, path: NDArray, min_centre_m: float) -> bool:
+    """True when every point of ``path`` (every 0.05 m) keeps ``min_centre_m`` from the true
+    geometry.  The boxes cover the geometry, so points far enough from them need no exact
+    distance."""
+    pts = sample_path(path, 0.05)
+    near = pts[fld.box_distance(pts) < min_centre_m]
+    return bool(len(near) == 0 or np.min(scene.geometry.signed_distance(near)) >= min_centre_m)

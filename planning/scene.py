@@ -1,0 +1,506 @@
+"""Scene files: bounds, start, goal, vehicle and obstacles known in advance.
+
+The file format is the "Scene file" contract of ARCHITECTURE.md: JSON (or YAML with the
+same keys when PyYAML is installed), world ENU metres::
+
+    {"bounds": {"min": [-5, -5, 0], "max": [55, 25, 20]},
+     "start": [0, 0, 2], "goal": [50, 10, 4],
+     "vehicle": {"radius_m": 0.35},
+     "obstacles": [{"type": "box", "center": [10, 0, 3], "size": [2, 4, 6]},
+                   {"type": "box", "center": [20, 5, 3], "size": [2, 2, 6], "yaw_deg": 30},
+                   {"type": "cylinder", "center": [30, 2, 3], "radius": 0.6, "height": 6},
+                   {"type": "sphere", "center": [40, 8, 4], "radius": 1.5},
+                   {"type": "mesh", "path": "outcrop.ply"}]}
+
+Cylinders are vertical with ``center`` the middle of the axis; a box's ``yaw_deg`` turns it
+counter-clockwise about +z (ENU); a mesh path is relative to the scene file. Anything
+malformed — unknown keys or types, wrong lengths, NaN/inf, non-positive sizes, empty
+bounds, a start or goal outside the bounds, a missing or empty mesh — raises
+:class:`SceneError` with one line naming the key. Start or goal *inside an obstacle* is
+left to the planner (START_IN_COLLISION / GOAL_IN_COLLISION); ``scene.geometry`` gives the
+signed distance it needs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from planning.result import PlanStatus
+
+if TYPE_CHECKING:
+    from planning.geometry import SceneGeometry
+
+__all__ = [
+    "BoxObstacle",
+    "CylinderObstacle",
+    "MeshObstacle",
+    "Obstacle",
+    "Scene",
+    "SceneError",
+    "SphereObstacle",
+    "is_inside_bounds",
+    "load_mesh_obstacle",
+    "load_scene",
+    "scene_from_dict",
+    "scene_to_dict",
+]
+
+
+class SceneError(ValueError):
+    """A scene that cannot be planned in; the message is one line naming the key.
+
+    Attributes
+    ----------
+    status : PlanStatus
+        The planner outcome this error maps to (``INVALID_SCENE``).
+    """
+
+    def __init__(self, message: str, status: PlanStatus = PlanStatus.INVALID_SCENE) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+# --- value checks shared by the dataclasses and the file parser ----------------------------
+
+
+def _number(value: Any, key: str) -> float:
+    """A finite float from a JSON number; SceneError naming ``key`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise SceneError(f"{key}: must be a number, got {value!r}")
+    result = float(value)
+    if not math.isfinite(result):
+        raise SceneError(f"{key}: must be finite, got {value!r}")
+    return result
+
+
+def _positive(value: Any, key: str) -> float:
+    result = _number(value, key)
+    if result <= 0.0:
+        raise SceneError(f"{key}: must be > 0, got {result!r}")
+    return result
+
+
+def _vec3(value: Any, key: str, positive: bool = False) -> NDArray[np.float64]:
+    """A read-only (3,) float64 array from a list of 3 finite numbers."""
+    if isinstance(value, np.ndarray):
+        if value.shape != (3,):
+            raise SceneError(f"{key}: must have shape (3,), got {value.shape}")
+        items = value.tolist()
+    elif isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
+        if len(value) != 3:
+            raise SceneError(f"{key}: must have 3 elements, got {len(value)}: {value!r}")
+        items = list(value)
+    else:
+        raise SceneError(f"{key}: must be a list of 3 numbers, got {value!r}")
+    check = _positive if positive else _number
+    out = np.array([check(item, f"{key}[{i}]") for i, item in enumerate(items)])
+    out.setflags(write=False)
+    return out
+
+
+def _check_keys(
+    d: Any, where: str, required: Sequence[str], optional: Sequence[str] = ()
+) -> Mapping[str, Any]:
+    """``d`` as a mapping with exactly the allowed keys, else SceneError naming the key."""
+    if not isinstance(d, Mapping):
+        raise SceneError(f"{where or 'scene'}: must be a mapping, got {type(d).__name__} {d!r}")
+    prefix = f"{where}." if where else ""
+    allowed = list(required) + list(optional)
+    for key in d:
+        if key not in allowed:
+            raise SceneError(f"{prefix}{key}: unknown key (allowed: {', '.join(allowed)})")
+    for key in required:
+        if key not in d:
+            raise SceneError(f"{prefix}{key}: missing required key")
+    return d
+
+
+# --- obstacles -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class BoxObstacle:
+    """A box, optionally turned about the vertical axis.
+
+    Attributes
+    ----------
+    center_W : (3,) float64, metres, world ENU
+        Centre of the box.
+    size_m : (3,) float64, metres
+        Full edge lengths along the box's own x, y, z axes (all > 0).
+    yaw_deg : float
+        Rotation of the box's x axis from world +x (east), counter-clockwise about +z [deg].
+    """
+
+    center_W: NDArray[np.float64]
+    size_m: NDArray[np.float64]
+    yaw_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_W", _vec3(self.center_W, "BoxObstacle.center_W"))
+        object.__setattr__(self, "size_m", _vec3(self.size_m, "BoxObstacle.size_m", True))
+        object.__setattr__(self, "yaw_deg", _number(self.yaw_deg, "BoxObstacle.yaw_deg"))
+
+
+@dataclass(frozen=True, eq=False)
+class CylinderObstacle:
+    """A vertical capped cylinder (a pillar, a tree trunk).
+
+    Attributes
+    ----------
+    center_W : (3,) float64, metres, world ENU
+        Middle of the axis (half the height above the bottom cap).
+    radius_m : float
+        Radius [m], > 0.
+    height_m : float
+        Full height [m], > 0.
+    """
+
+    center_W: NDArray[np.float64]
+    radius_m: float
+    height_m: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_W", _vec3(self.center_W, "CylinderObstacle.center_W"))
+        object.__setattr__(self, "radius_m", _positive(self.radius_m, "CylinderObstacle.radius_m"))
+        object.__setattr__(self, "height_m", _positive(self.height_m, "CylinderObstacle.height_m"))
+
+
+@dataclass(frozen=True, eq=False)
+class SphereObstacle:
+    """A ball (a boulder).
+
+    Attributes
+    ----------
+    center_W : (3,) float64, metres, world ENU
+    radius_m : float
+        Radius [m], > 0.
+    """
+
+    center_W: NDArray[np.float64]
+    radius_m: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_W", _vec3(self.center_W, "SphereObstacle.center_W"))
+        object.__setattr__(self, "radius_m", _positive(self.radius_m, "SphereObstacle.radius_m"))
+
+
+@dataclass(frozen=True, eq=False)
+class MeshObstacle:
+    """A triangle mesh (a rock face); a solid when watertight, a surface otherwise.
+
+    Attributes
+    ----------
+    path : Path
+        File the mesh was read from (kept so the scene can be written back).
+    vertices_W : (V, 3) float64, metres, world ENU
+    triangles : (T, 3) int64
+        Vertex indices, T >= 1.
+    """
+
+    path: Path
+    vertices_W: NDArray[np.float64]
+    triangles: NDArray[np.int64]
+
+    def __post_init__(self) -> None:
+        verts = np.array(self.vertices_W, dtype=np.float64)
+        tris = np.array(self.triangles, dtype=np.int64)
+        if verts.ndim != 2 or verts.shape[1] != 3 or verts.shape[0] == 0:
+            raise SceneError(f"MeshObstacle.vertices_W: expected shape (V, 3), got {verts.shape}")
+        if not np.all(np.isfinite(verts)):
+            raise SceneError(f"MeshObstacle.vertices_W: {np.sum(~np.isfinite(verts))} NaN/inf")
+        if tris.ndim != 2 or tris.shape[1] != 3 or tris.shape[0] == 0:
+            raise SceneError(f"MeshObstacle.triangles: expected (T, 3), T >= 1, got {tris.shape}")
+        if tris.min() < 0 or tris.max() >= verts.shape[0]:
+            raise SceneError(
+                f"MeshObstacle.triangles: indices must lie in [0, {verts.shape[0]}), "
+                f"got [{tris.min()}, {tris.max()}]"
+            )
+        verts.setflags(write=False)
+        tris.setflags(write=False)
+        object.__setattr__(self, "path", Path(self.path))
+        object.__setattr__(self, "vertices_W", verts)
+        object.__setattr__(self, "triangles", tris)
+
+
+Obstacle = BoxObstacle | CylinderObstacle | SphereObstacle | MeshObstacle
+
+
+def load_mesh_obstacle(path: str | Path) -> MeshObstacle:
+    """Read a PLY/OBJ/STL mesh file into a :class:`MeshObstacle` (coordinates as stored).
+
+    Raises
+    ------
+    SceneError
+        When the file is missing, unreadable or holds no triangles.
+    """
+    from planning.mesh_io import load_triangle_mesh  # imports open3d (~1 s): only if needed
+
+    path = Path(path)
+    try:
+        vertices, triangles = load_triangle_mesh(path)
+    except FileNotFoundError:
+        raise SceneError(f"path: mesh file not found: {str(path)!r}") from None
+    except (OSError, ValueError) as err:
+        raise SceneError(f"path: cannot use mesh file {str(path)!r}: {err}") from err
+    try:
+        return MeshObstacle(path=path.resolve(), vertices_W=vertices, triangles=triangles)
+    except SceneError as err:
+        raise SceneError(f"path: mesh file {str(path)!r}: {err}") from err
+
+
+# --- the scene -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """Everything a planner needs to know in advance.
+
+    Attributes
+    ----------
+    bounds_min_W, bounds_max_W : (3,) float64, metres, world ENU
+        Corners of the box the vehicle centre must stay in (min < max on every axis).
+    start_W, goal_W : (3,) float64, metres, world ENU
+        Inside the bounds (on the boundary counts as inside).
+    vehicle_radius_m : float
+        Radius of the sphere enclosing the vehicle [m], > 0.
+    obstacles : tuple of Obstacle
+    name : str
+        The scene file's ``name``, else its stem.
+    geometry : SceneGeometry
+        True distances to the obstacles, built once on construction (not an init argument).
+    """
+
+    bounds_min_W: NDArray[np.float64]
+    bounds_max_W: NDArray[np.float64]
+    start_W: NDArray[np.float64]
+    goal_W: NDArray[np.float64]
+    vehicle_radius_m: float = 0.35
+    obstacles: tuple[Obstacle, ...] = ()
+    name: str = "scene"
+    geometry: SceneGeometry = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        from planning.geometry import SceneGeometry  # geometry imports this module
+
+        lo = _vec3(self.bounds_min_W, "bounds.min")
+        hi = _vec3(self.bounds_max_W, "bounds.max")
+        if np.any(lo >= hi):
+            raise SceneError(
+                f"bounds: min must be < max on every axis, got min {lo.tolist()} max {hi.tolist()}"
+            )
+        for key, attr in (("start", "start_W"), ("goal", "goal_W")):
+            point = _vec3(getattr(self, attr), key)
+            if not is_inside_bounds(point, lo, hi):
+                raise SceneError(
+                    f"{key}: {point.tolist()} is outside bounds min {lo.tolist()} max {hi.tolist()}"
+                )
+            object.__setattr__(self, attr, point)
+        obstacles = tuple(self.obstacles)
+        for i, obstacle in enumerate(obstacles):
+            if not isinstance(
+                obstacle, (BoxObstacle, CylinderObstacle, SphereObstacle, MeshObstacle)
+            ):
+                raise SceneError(f"obstacles[{i}]: not an obstacle, got {type(obstacle).__name__}")
+        object.__setattr__(self, "bounds_min_W", lo)
+        object.__setattr__(self, "bounds_max_W", hi)
+        object.__setattr__(
+            self, "vehicle_radius_m", _positive(self.vehicle_radius_m, "vehicle.radius_m")
+        )
+        object.__setattr__(self, "obstacles", obstacles)
+        object.__setattr__(self, "name", str(self.name))
+        object.__setattr__(
+            self, "geometry", SceneGeometry(obstacles, domain_min_W=lo, domain_max_W=hi)
+        )
+
+
+def is_inside_bounds(point_W: ArrayLike, bounds_min_W: ArrayLike, bounds_max_W: ArrayLike) -> bool:
+    """True when ``point_W`` (3,) lies in the closed box [bounds_min_W, bounds_max_W] [m]."""
+    p = np.asarray(point_W, dtype=np.float64)
+    return bool(np.all(p >= np.asarray(bounds_min_W)) and np.all(p <= np.asarray(bounds_max_W)))
+
+
+# --- files ---------------------------------------------------------------------------------
+
+
+def _obstacle_from_dict(d: Any, i: int, base_dir: Path) -> Obstacle:
+    where = f"obstacles[{i}]"
+    if not isinstance(d, Mapping):
+        raise SceneError(f"{where}: must be a mapping, got {type(d).__name__} {d!r}")
+    kind = d.get("type")
+    if kind == "box":
+        _check_keys(d, where, ("type", "center", "size"), ("yaw_deg",))
+        return BoxObstacle(
+            _vec3(d["center"], f"{where}.center"),
+            _vec3(d["size"], f"{where}.size", positive=True),
+            _number(d.get("yaw_deg", 0.0), f"{where}.yaw_deg"),
+        )
+    if kind == "cylinder":
+        _check_keys(d, where, ("type", "center", "radius", "height"))
+        return CylinderObstacle(
+            _vec3(d["center"], f"{where}.center"),
+            _positive(d["radius"], f"{where}.radius"),
+            _positive(d["height"], f"{where}.height"),
+        )
+    if kind == "sphere":
+        _check_keys(d, where, ("type", "center", "radius"))
+        return SphereObstacle(
+            _vec3(d["center"], f"{where}.center"), _positive(d["radius"], f"{where}.radius")
+        )
+    if kind == "mesh":
+        _check_keys(d, where, ("type", "path"))
+        if not isinstance(d["path"], str) or not d["path"]:
+            raise SceneError(f"{where}.path: must be a non-empty string, got {d['path']!r}")
+        try:
+            return load_mesh_obstacle(base_dir / d["path"])
+        except SceneError as err:
+            raise SceneError(f"{where}.{err}") from err
+    if "type" not in d:
+        raise SceneError(f"{where}.type: missing required key")
+    raise SceneError(
+        f"{where}.type: unknown obstacle type {kind!r} (allowed: box, cylinder, sphere, mesh)"
+    )
+
+
+def scene_from_dict(
+    d: Mapping[str, Any], base_dir: Path | None = None, name: str = "scene"
+) -> Scene:
+    """Build a :class:`Scene` from the keys of a scene file.
+
+    Parameters
+    ----------
+    d : Mapping
+        Parsed JSON/YAML with keys ``bounds``, ``start``, ``goal``, ``obstacles`` and
+        optionally ``vehicle`` (``radius_m``, default 0.35 m) and ``name``.
+    base_dir : Path, optional
+        Directory that relative mesh paths are resolved against (default: the current
+        working directory).
+    name : str
+        Scene name used when ``d`` has no ``name`` key.
+
+    Raises
+    ------
+    SceneError
+        With a one-line reason naming the offending key, e.g.
+        ``obstacles[2].radius: must be > 0, got -1.0``.
+    """
+    _check_keys(d, "", ("bounds", "start", "goal", "obstacles"), ("vehicle", "name"))
+    bounds = _check_keys(d["bounds"], "bounds", ("min", "max"))
+    vehicle = _check_keys(d.get("vehicle", {}), "vehicle", (), ("radius_m",))
+    radius_m = _positive(vehicle.get("radius_m", 0.35), "vehicle.radius_m")
+    scene_name = d.get("name", name)
+    if not isinstance(scene_name, str):
+        raise SceneError(f"name: must be a string, got {scene_name!r}")
+    entries = d["obstacles"]
+    if isinstance(entries, (str, bytes, Mapping)) or not isinstance(entries, Sequence):
+        raise SceneError(f"obstacles: must be a list, got {type(entries).__name__} {entries!r}")
+    base = Path.cwd() if base_dir is None else Path(base_dir)
+    obstacles = tuple(_obstacle_from_dict(entry, i, base) for i, entry in enumerate(entries))
+    return Scene(
+        bounds_min_W=_vec3(bounds["min"], "bounds.min"),
+        bounds_max_W=_vec3(bounds["max"], "bounds.max"),
+        start_W=_vec3(d["start"], "start"),
+        goal_W=_vec3(d["goal"], "goal"),
+        vehicle_radius_m=radius_m,
+        obstacles=obstacles,
+        name=scene_name,
+    )
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read a scene file (``.json``; ``.yaml``/``.yml`` when PyYAML is installed).
+
+    Mesh paths in the file are relative to the file's directory. The scene's name is the
+    file's ``name`` key, else the file stem.
+
+    Raises
+    ------
+    SceneError
+        When the file is missing, unparsable, or its content is invalid (see
+        :func:`scene_from_dict`).
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".json", ".yaml", ".yml"):
+        raise SceneError(f"{path.name}: scene file must be .json, .yaml or .yml, got {suffix!r}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise SceneError(f"{path}: cannot read scene file: {err.strerror or err}") from err
+    if suffix == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise SceneError(
+                f"{path.name}: invalid JSON at line {err.lineno} column {err.colno}: {err.msg}"
+            ) from err
+    else:
+        try:
+            import yaml
+        except ImportError:
+            raise SceneError(
+                f"{path.name}: reading YAML needs PyYAML (pip install pyyaml)"
+            ) from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            reason = " ".join(str(err).split())
+            raise SceneError(f"{path.name}: invalid YAML: {reason}") from err
+    return scene_from_dict(data, base_dir=path.parent, name=path.stem)
+
+
+def scene_to_dict(scene: Scene, base_dir: Path | None = None) -> dict[str, Any]:
+    """The scene as JSON-serialisable scene-file keys; inverse of :func:`scene_from_dict`.
+
+    Parameters
+    ----------
+    scene : Scene
+    base_dir : Path, optional
+        When given, mesh paths under it are written relative to it (for a file saved
+        there); otherwise mesh paths are absolute.
+    """
+    obstacles: list[dict[str, Any]] = []
+    for ob in scene.obstacles:
+        if isinstance(ob, BoxObstacle):
+            obstacles.append(
+                {
+                    "type": "box",
+                    "center": ob.center_W.tolist(),
+                    "size": ob.size_m.tolist(),
+                    "yaw_deg": ob.yaw_deg,
+                }
+            )
+        elif isinstance(ob, CylinderObstacle):
+            obstacles.append(
+                {
+                    "type": "cylinder",
+                    "center": ob.center_W.tolist(),
+                    "radius": ob.radius_m,
+                    "height": ob.height_m,
+                }
+            )
+        elif isinstance(ob, SphereObstacle):
+            obstacles.append(
+                {"type": "sphere", "center": ob.center_W.tolist(), "radius": ob.radius_m}
+            )
+        else:
+            path = ob.path.resolve()
+            if base_dir is not None and path.is_relative_to(Path(base_dir).resolve()):
+                path = path.relative_to(Path(base_dir).resolve())
+            obstacles.append({"type": "mesh", "path": path.as_posix()})
+    return {
+        "name": scene.name,
+        "bounds": {"min": scene.bounds_min_W.tolist(), "max": scene.bounds_max_W.tolist()},
+        "start": scene.start_W.tolist(),
+        "goal": scene.goal_W.tolist(),
+        "vehicle": {"radius_m": scene.vehicle_radius_m},
+        "obstacles": obstacles,
+    }

@@ -1,0 +1,486 @@
+"""Obstacles → axis-aligned boxes: the box sources of the potential field (SEED.md).
+
+Every function returns ``(lo, hi)``, two (K, 3) float64 arrays [m, world ENU] of box
+corners, with two guarantees for a resolution ``r`` [m]:
+
+* **cover** — the union of the boxes contains the obstacle (a superset: nothing of the
+  obstacle is left outside a box, so a field built on the boxes never misses it);
+* **tight** — every point of every box is within ``r`` of the obstacle, so the union's
+  surface lies within ``r`` of the true surface.
+
+and as few boxes as that allows, using the shape where it helps:
+
+* an axis-aligned box is itself (1 box); a box turned by a multiple of 90° as well;
+* a yawed box or a vertical cylinder is a vertical prism: it is cut into slabs of width
+  ≤ r along x (or y), each slab covered by one full-height box over the slab's extent —
+  about (2·radius / r) boxes for a cylinder, none stacked;
+* a sphere is cut into columns whose footprint diagonal is ≤ r, each covered by one box
+  over the sphere's vertical extent above the footprint's nearest point;
+* a triangle mesh is voxelised with voxel edge r/√3 (so a voxel that touches a triangle
+  is within r of it): every voxel a triangle touches is marked (triangle–box separating
+  axis test, Akenine-Möller 2001, "Fast 3D triangle-box overlap testing"), the interior of
+  a watertight mesh is optionally filled, and the voxels are merged greedily into boxes
+  (grow along x, then y, then z).
+
+For the prisms: a slab of width w over a convex footprint is covered by the footprint's
+extent inside the slab, and any point of that box is within w of the footprint (the
+footprint's top boundary inside a slab is concave, so the box lies within w of the chord
+to its peak). For the sphere columns: a column over a footprint of diagonal δ reaches at
+most r_s + δ from the centre.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import warnings
+from collections.abc import Callable, Iterator
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
+
+Boxes = tuple[NDArray[np.float64], NDArray[np.float64]]
+SignedDistanceFn = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+
+__all__ = [
+    "Boxes",
+    "box_to_boxes",
+    "cylinder_to_boxes",
+    "merge_voxels",
+    "mesh_to_boxes",
+    "quiet_numba_threading",
+    "sphere_to_boxes",
+    "triangles_to_voxels",
+]
+
+
+@contextlib.contextmanager
+def quiet_numba_threading() -> Iterator[None]:
+    """Run numba parallel kernels without numba's one-time TBB notice.
+
+    Open3D ships an older TBB than numba accepts; on its first parallel launch numba then
+    warns that it falls back to another threading layer (OpenMP or its work queue), which
+    works the same. The notice is noise in command-line output, so it is silenced here
+    (only that message, only around the launch; no global settings are changed).
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="The TBB threading layer requires")
+        yield
+
+
+def _check_resolution(resolution_m: float) -> float:
+    res = float(resolution_m)
+    if not math.isfinite(res) or res <= 0.0:
+        raise ValueError(f"resolution_m: must be finite and > 0, got {resolution_m!r}")
+    return res
+
+
+def _empty() -> Boxes:
+    return np.empty((0, 3)), np.empty((0, 3))
+
+
+def _slab_edges(lo: float, hi: float, width_m: float) -> NDArray[np.float64]:
+    """Edges of the fewest equal slabs of width <= width_m covering [lo, hi]."""
+    n = max(1, math.ceil((hi - lo) / width_m - 1e-9))
+    return np.linspace(lo, hi, n + 1)
+
+
+def _convex_slab_range(poly: NDArray[np.float64], a0: float, a1: float) -> tuple[float, float]:
+    """Extent along column 1 of the convex polygon ``poly`` (n, 2) inside a0 <= col 0 <= a1."""
+    values = [p[1] for p in poly if a0 <= p[0] <= a1]
+    for p, q in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        for a in (a0, a1):
+            if (p[0] - a) * (q[0] - a) <= 0.0 and p[0] != q[0]:
+                t = (a - p[0]) / (q[0] - p[0])
+                values.append(p[1] + t * (q[1] - p[1]))
+    return min(values), max(values)
+
+
+def box_to_boxes(
+    center_W: ArrayLike, size_m: ArrayLike, yaw_deg: float, resolution_m: float
+) -> Boxes:
+    """Boxes covering a box turned by ``yaw_deg`` about +z (see the module docstring).
+
+    Parameters
+    ----------
+    center_W : array-like, (3,) float, metres, world ENU
+    size_m : array-like, (3,) float, metres
+        Full edge lengths along the box's own axes.
+    yaw_deg : float
+        Counter-clockwise rotation about +z [deg].
+    resolution_m : float
+        Slab width, the tightness bound [m].
+    """
+    res = _check_resolution(resolution_m)
+    c = np.asarray(center_W, dtype=np.float64)
+    half = 0.5 * np.asarray(size_m, dtype=np.float64)
+    quarter_turns = round(yaw_deg / 90.0)
+    if abs(yaw_deg - 90.0 * quarter_turns) < 1e-9:
+        if quarter_turns % 2:
+            half = half[[1, 0, 2]]
+        return (c - half)[None, :], (c + half)[None, :]
+    cos, sin = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    corners = np.array(
+        [[sx * half[0], sy * half[1]] for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+    )
+    poly = c[:2] + corners @ np.array([[cos, sin], [-sin, cos]])  # box frame -> world xy
+    # Slabs across the axis with the smaller extent: fewer boxes, same bound.
+    axis = 0 if np.ptp(poly[:, 0]) <= np.ptp(poly[:, 1]) else 1
+    poly_a = poly[:, [axis, 1 - axis]]
+    edges = _slab_edges(poly_a[:, 0].min(), poly_a[:, 0].max(), res)
+    lo = np.empty((edges.size - 1, 3))
+    hi = np.empty((edges.size - 1, 3))
+    for i, (a0, a1) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        b0, b1 = _convex_slab_range(poly_a, a0, a1)
+        lo[i, axis], hi[i, axis] = a0, a1
+        lo[i, 1 - axis], hi[i, 1 - axis] = b0, b1
+    lo[:, 2], hi[:, 2] = c[2] - half[2], c[2] + half[2]
+    return lo, hi
+
+
+def cylinder_to_boxes(
+    center_W: ArrayLike, radius_m: float, height_m: float, resolution_m: float
+) -> Boxes:
+    """Full-height boxes (x slabs of width <= resolution_m) covering a vertical cylinder.
+
+    Parameters
+    ----------
+    center_W : array-like, (3,) float, metres, world ENU
+        Middle of the axis.
+    radius_m, height_m : float
+        Radius and full height [m].
+    resolution_m : float
+        Slab width, the tightness bound [m].
+    """
+    res = _check_resolution(resolution_m)
+    c = np.asarray(center_W, dtype=np.float64)
+    edges = _slab_edges(c[0] - radius_m, c[0] + radius_m, res) - c[0]
+    a0, a1 = edges[:-1], edges[1:]
+    nearest = np.where((a0 <= 0.0) & (a1 >= 0.0), 0.0, np.minimum(np.abs(a0), np.abs(a1)))
+    half_y = np.sqrt(np.maximum(radius_m**2 - nearest**2, 0.0))
+    n = a0.size
+    lo = np.column_stack([c[0] + a0, c[1] - half_y, np.full(n, c[2] - 0.5 * height_m)])
+    hi = np.column_stack([c[0] + a1, c[1] + half_y, np.full(n, c[2] + 0.5 * height_m)])
+    return lo, hi
+
+
+def sphere_to_boxes(center_W: ArrayLike, radius_m: float, resolution_m: float) -> Boxes:
+    """Columns (footprint diagonal <= resolution_m) covering a ball.
+
+    Parameters
+    ----------
+    center_W : array-like, (3,) float, metres, world ENU
+    radius_m : float
+        Radius [m].
+    resolution_m : float
+        Tightness bound [m].
+    """
+    res = _check_resolution(resolution_m)
+    c = np.asarray(center_W, dtype=np.float64)
+    edges = _slab_edges(-radius_m, radius_m, res / math.sqrt(2.0))
+    a0, a1 = np.meshgrid(edges[:-1], edges[:-1], indexing="ij")
+    b0, b1 = np.meshgrid(edges[1:], edges[1:], indexing="ij")  # (x0, y0) and (x1, y1)
+    near_x = np.where((a0 <= 0.0) & (b0 >= 0.0), 0.0, np.minimum(np.abs(a0), np.abs(b0)))
+    near_y = np.where((a1 <= 0.0) & (b1 >= 0.0), 0.0, np.minimum(np.abs(a1), np.abs(b1)))
+    keep = near_x**2 + near_y**2 < radius_m**2
+    near_x, near_y = near_x[keep], near_y[keep]
+    x0, y0, x1, y1 = a0[keep], a1[keep], b0[keep], b1[keep]
+    reach_x = np.sqrt(radius_m**2 - near_y**2)  # the disk's x extent within the column's y
+    reach_y = np.sqrt(radius_m**2 - near_x**2)
+    half_z = np.sqrt(radius_m**2 - near_x**2 - near_y**2)
+    lo = c + np.column_stack([np.maximum(x0, -reach_x), np.maximum(y0, -reach_y), -half_z])
+    hi = c + np.column_stack([np.minimum(x1, reach_x), np.minimum(y1, reach_y), half_z])
+    solid = np.all(hi > lo, axis=1)  # columns that only graze the sphere cover nothing
+    return lo[solid], hi[solid]
+
+
+# --- triangle meshes -----------------------------------------------------------------------
+
+
+@numba.njit(cache=True, inline="always")
+def _separates(
+    ax: float,
+    ay: float,
+    az: float,
+    x0: float,
+    y0: float,
+    z0: float,
+    x1: float,
+    y1: float,
+    z1: float,
+    x2: float,
+    y2: float,
+    z2: float,
+    h: float,
+) -> bool:
+    """True when axis ``a`` separates the triangle (box-centred) from the cube of half edge h."""
+    p0 = ax * x0 + ay * y0 + az * z0
+    p1 = ax * x1 + ay * y1 + az * z1
+    p2 = ax * x2 + ay * y2 + az * z2
+    rad = h * (abs(ax) + abs(ay) + abs(az))
+    return min(p0, p1, p2) > rad or max(p0, p1, p2) < -rad
+
+
+@numba.njit(cache=True)
+def _triangle_touches_cube(
+    x0: float,
+    y0: float,
+    z0: float,
+    x1: float,
+    y1: float,
+    z1: float,
+    x2: float,
+    y2: float,
+    z2: float,
+    h: float,
+) -> bool:
+    """Separating axis test of a triangle (vertices relative to the cube centre) against
+    the closed cube of half edge h (13 axes; Akenine-Möller 2001)."""
+    if min(x0, x1, x2) > h or max(x0, x1, x2) < -h:  # the cube's face normals
+        return False
+    if min(y0, y1, y2) > h or max(y0, y1, y2) < -h:
+        return False
+    if min(z0, z1, z2) > h or max(z0, z1, z2) < -h:
+        return False
+    ex = (x1 - x0, x2 - x1, x0 - x2)
+    ey = (y1 - y0, y2 - y1, y0 - y2)
+    ez = (z1 - z0, z2 - z1, z0 - z2)
+    for e in range(3):  # the cube's axes crossed with the triangle's edges
+        if _separates(0.0, -ez[e], ey[e], x0, y0, z0, x1, y1, z1, x2, y2, z2, h):
+            return False
+        if _separates(ez[e], 0.0, -ex[e], x0, y0, z0, x1, y1, z1, x2, y2, z2, h):
+            return False
+        if _separates(-ey[e], ex[e], 0.0, x0, y0, z0, x1, y1, z1, x2, y2, z2, h):
+            return False
+    nx = ey[0] * ez[1] - ez[0] * ey[1]  # the triangle's normal
+    ny = ez[0] * ex[1] - ex[0] * ez[1]
+    nz = ex[0] * ey[1] - ey[0] * ex[1]
+    return not _separates(nx, ny, nz, x0, y0, z0, x1, y1, z1, x2, y2, z2, h)
+
+
+@numba.njit(cache=True, parallel=True)
+def _mark_voxels(
+    vertices: NDArray[np.float64],
+    triangles: NDArray[np.int64],
+    origin: NDArray[np.float64],
+    voxel: float,
+    x_begin: int,
+    occ_zyx: NDArray[np.bool_],
+) -> None:
+    """Set occ_zyx[k, j, i - x_begin] for every voxel (i, j, k) a triangle touches.
+
+    The cube is inflated by 1e-7 voxel so that rounding can only add voxels, never drop
+    one (the cover guarantee).
+    """
+    nz, ny, nx = occ_zyx.shape
+    h = 0.5 * voxel * (1.0 + 2e-7)
+    for t in numba.prange(triangles.shape[0]):
+        a = vertices[triangles[t, 0]]
+        b = vertices[triangles[t, 1]]
+        c = vertices[triangles[t, 2]]
+        i0 = max(int(math.floor((min(a[0], b[0], c[0]) - origin[0]) / voxel)) - x_begin, 0)
+        i1 = min(int(math.floor((max(a[0], b[0], c[0]) - origin[0]) / voxel)) - x_begin, nx - 1)
+        j0 = max(int(math.floor((min(a[1], b[1], c[1]) - origin[1]) / voxel)), 0)
+        j1 = min(int(math.floor((max(a[1], b[1], c[1]) - origin[1]) / voxel)), ny - 1)
+        k0 = max(int(math.floor((min(a[2], b[2], c[2]) - origin[2]) / voxel)), 0)
+        k1 = min(int(math.floor((max(a[2], b[2], c[2]) - origin[2]) / voxel)), nz - 1)
+        for i in range(i0, i1 + 1):
+            cx = origin[0] + (i + x_begin + 0.5) * voxel
+            for j in range(j0, j1 + 1):
+                cy = origin[1] + (j + 0.5) * voxel
+                for k in range(k0, k1 + 1):
+                    if occ_zyx[k, j, i]:
+                        continue
+                    cz = origin[2] + (k + 0.5) * voxel
+                    if _triangle_touches_cube(
+                        a[0] - cx,
+                        a[1] - cy,
+                        a[2] - cz,
+                        b[0] - cx,
+                        b[1] - cy,
+                        b[2] - cz,
+                        c[0] - cx,
+                        c[1] - cy,
+                        c[2] - cz,
+                        h,
+                    ):
+                        occ_zyx[k, j, i] = True
+
+
+@numba.njit(cache=True)
+def _merge_zyx(occ_zyx: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """Greedy box merge of a (nz, ny, nx) voxel grid: rows [i0, j0, k0, i1, j1, k1) ."""
+    nz, ny, nx = occ_zyx.shape
+    free = occ_zyx.copy()
+    out = np.empty((1024, 6), np.int64)
+    count = 0
+    for k in range(nz):
+        for j in range(ny):
+            for i in range(nx):
+                if not free[k, j, i]:
+                    continue
+                i1 = i + 1
+                while i1 < nx and free[k, j, i1]:
+                    i1 += 1
+                j1 = j + 1
+                while j1 < ny and free[k, j1, i:i1].all():
+                    j1 += 1
+                k1 = k + 1
+                while k1 < nz and free[k1, j:j1, i:i1].all():
+                    k1 += 1
+                free[k:k1, j:j1, i:i1] = False
+                if count == out.shape[0]:
+                    grown = np.empty((2 * count, 6), np.int64)
+                    grown[:count] = out
+                    out = grown
+                out[count, 0], out[count, 1], out[count, 2] = i, j, k
+                out[count, 3], out[count, 4], out[count, 5] = i1, j1, k1
+                count += 1
+    return out[:count].copy()
+
+
+def merge_voxels(occupied: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Merge occupied voxels greedily into few boxes (grow along x, then y, then z).
+
+    Parameters
+    ----------
+    occupied : array-like, (nx, ny, nz) bool
+        Voxel grid indexed [i, j, k] (x, y, z).
+
+    Returns
+    -------
+    lo_ijk, hi_ijk : (K, 3) int64
+        Voxel index ranges [lo, hi) of each box; the boxes are disjoint and their union is
+        exactly the occupied set.
+    """
+    occ = np.asarray(occupied, dtype=bool)
+    if occ.ndim != 3:
+        raise ValueError(f"occupied: expected a 3-D grid (nx, ny, nz), got shape {occ.shape}")
+    rows = _merge_zyx(np.ascontiguousarray(occ.transpose(2, 1, 0)))
+    return rows[:, :3].copy(), rows[:, 3:].copy()
+
+
+def triangles_to_voxels(
+    vertices_W: ArrayLike,
+    triangles: ArrayLike,
+    voxel_m: float,
+    origin_W: ArrayLike,
+    dims: tuple[int, int, int],
+) -> NDArray[np.bool_]:
+    """Mark every voxel of a grid that a triangle touches (conservative: no gaps).
+
+    Parameters
+    ----------
+    vertices_W : array-like, (V, 3) float, metres, world ENU
+    triangles : array-like, (T, 3) int
+    voxel_m : float
+        Voxel edge [m].
+    origin_W : array-like, (3,) float, metres, world ENU
+        Lower corner of voxel (0, 0, 0).
+    dims : (nx, ny, nz)
+
+    Returns
+    -------
+    (nx, ny, nz) bool
+        True where the closed voxel cube intersects a triangle.
+    """
+    occ_zyx = np.zeros((dims[2], dims[1], dims[0]), dtype=bool)
+    with quiet_numba_threading():
+        _mark_voxels(
+            np.asarray(vertices_W, dtype=np.float64),
+            np.asarray(triangles, np.int64),
+            np.asarray(origin_W, dtype=np.float64),
+            float(voxel_m),
+            0,
+            occ_zyx,
+        )
+    return occ_zyx.transpose(2, 1, 0).copy()
+
+
+def _fill_interior(
+    occ_zyx: NDArray[np.bool_],
+    centre_of: Callable[[NDArray[np.int64]], NDArray[np.float64]],
+    signed_distance: SignedDistanceFn,
+) -> None:
+    """Mark untouched voxels inside a watertight mesh, in place.
+
+    A voxel no triangle touches lies wholly inside or wholly outside, and so does every
+    voxel face-connected to it through untouched voxels (the segment joining two adjacent
+    centres stays in their two cubes, which the surface does not reach). So each
+    6-connected component of untouched voxels is decided by the sign of the distance at
+    one of its voxels.
+    """
+    labels, n_components = ndimage.label(~occ_zyx)
+    if n_components == 0:
+        return
+    representatives = np.empty((n_components, 3), dtype=np.int64)
+    for index, box in enumerate(ndimage.find_objects(labels)):
+        part = labels[box] == index + 1
+        offset = np.unravel_index(int(np.argmax(part)), part.shape)
+        representatives[index] = [sl.start + o for sl, o in zip(box, offset, strict=True)]
+    inside = np.zeros(n_components + 1, dtype=bool)
+    inside[1:] = signed_distance(centre_of(representatives)) < 0.0
+    occ_zyx |= inside[labels]
+
+
+def mesh_to_boxes(
+    vertices_W: ArrayLike,
+    triangles: ArrayLike,
+    resolution_m: float,
+    signed_distance: SignedDistanceFn | None = None,
+    max_grid_voxels: int = 2**27,
+) -> Boxes:
+    """Boxes covering a triangle mesh's surface (and its inside when filled).
+
+    Parameters
+    ----------
+    vertices_W : array-like, (V, 3) float, metres, world ENU
+    triangles : array-like, (T, 3) int
+    resolution_m : float
+        Tightness bound [m]; the voxel edge is resolution_m / √3.
+    signed_distance : callable, optional
+        ``(N, 3) points [m] -> (N,) signed distance [m]`` of the mesh, negative inside. When
+        given (for a watertight mesh) the inside is filled as well, so the boxes cover the
+        solid; otherwise only the surface is covered. It is called once per connected
+        region of untouched voxels, so a few calls suffice.
+    max_grid_voxels : int
+        Largest dense voxel grid held at once [voxels, 1 byte each]; bigger meshes are
+        processed in slabs along x (boxes then do not cross slab borders).
+    """
+    res = _check_resolution(resolution_m)
+    verts = np.asarray(vertices_W, dtype=np.float64)
+    tris = np.asarray(triangles, dtype=np.int64)
+    if tris.shape[0] == 0:
+        return _empty()
+    voxel = res / math.sqrt(3.0)
+    first = np.floor(verts.min(axis=0) / voxel).astype(np.int64)
+    dims = np.floor(verts.max(axis=0) / voxel).astype(np.int64) - first + 1
+    origin = first * voxel
+    corners = verts[tris]  # (T, 3, 3)
+    tri_x0 = np.floor((corners[:, :, 0].min(axis=1) - origin[0]) / voxel).astype(np.int64)
+    tri_x1 = np.floor((corners[:, :, 0].max(axis=1) - origin[0]) / voxel).astype(np.int64)
+    slab = max(1, int(max_grid_voxels) // int(dims[1] * dims[2]))
+    lows: list[NDArray[np.int64]] = []
+    highs: list[NDArray[np.int64]] = []
+    for x_begin in range(0, int(dims[0]), slab):
+        x_end = min(x_begin + slab, int(dims[0]))
+        sel = tris[(tri_x0 < x_end) & (tri_x1 >= x_begin)]
+        occ_zyx = np.zeros((dims[2], dims[1], x_end - x_begin), dtype=bool)
+        with quiet_numba_threading():
+            _mark_voxels(verts, sel, origin, voxel, x_begin, occ_zyx)
+        if signed_distance is not None:
+
+            def centre_of(kji: NDArray[np.int64], x_begin: int = x_begin) -> NDArray[np.float64]:
+                ijk = kji[:, ::-1] + np.array([x_begin, 0, 0])
+                return origin + (ijk + 0.5) * voxel
+
+            _fill_interior(occ_zyx, centre_of, signed_distance)
+        rows = _merge_zyx(occ_zyx)
+        rows[:, [0, 3]] += x_begin
+        lows.append(rows[:, :3])
+        highs.append(rows[:, 3:])
+    lo_ijk = np.concatenate(lows)
+    hi_ijk = np.concatenate(highs)
+    return origin + lo_ijk * voxel, origin + hi_ijk * voxel
