@@ -138,7 +138,7 @@ class SigmoidField:
         return self.config.u_safe
 
     def params(self) -> tuple:
-        """The arguments the compiled kernels take after the query point."""
+        """The field as one tuple, the last argument of the compiled kernels."""
         c = self.config
         ix = self.index
         return (
@@ -161,7 +161,7 @@ class SigmoidField:
         """U at each point, shape (N,), and ∇U, shape (N, 3) [field units / m]."""
         pts = check_points(points_W)
         out = np.empty((pts.shape[0], 4))
-        _field_many(pts, out, *self.params())
+        _field_many(pts, out, self.params())
         return out[:, 0], out[:, 1:]
 
     def value(self, points_W: ArrayLike) -> NDArray[np.float64]:
@@ -184,7 +184,7 @@ class SigmoidField:
         """
         pts = check_points(points_W)
         out = np.empty(pts.shape[0])
-        _box_distance_many(pts, out, *self.params())
+        _box_distance_many(pts, out, self.params())
         return out
 
 
@@ -252,10 +252,9 @@ def _sigmoid(t):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def field_at(
-    x, y, z, lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius
-):  # pragma: no cover - compiled
+def field_at(x, y, z, prm):  # pragma: no cover - compiled
     """U, ∂U/∂x, ∂U/∂y, ∂U/∂z and the distance to the nearest dilated box within r."""
+    lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius = prm
     u = 0.0
     gx = 0.0
     gy = 0.0
@@ -292,41 +291,12 @@ def field_at(
         gy += gamma * f * (1.0 - l1 - h1)
         gz += gamma * f * (1.0 - l2 - h2)
     return u, gx, gy, gz, nearest
-    p = (x, y, z)
-    for k in range(cell_start[c], cell_start[c + 1]):
-        b = cell_items[k]
-        d2 = 0.0
-        for a in range(3):
-            below = lo[b, a] - dil - p[a]
-            above = p[a] - hi[b, a] - dil
-            if below > 0:
-                d2 += below * below
-            elif above > 0:
-                d2 += above * above
-        if d2 > radius * radius:
-            continue
-        d = math.sqrt(d2)
-        if d < nearest:
-            nearest = d
-        f = beta
-        s_lo = np.empty(3)
-        s_hi = np.empty(3)
-        for a in range(3):
-            s_lo[a] = _sigmoid(gamma * (p[a] - (lo[b, a] - dil)))
-            s_hi[a] = _sigmoid(gamma * (p[a] - (hi[b, a] + dil)))
-            f *= s_lo[a] * (1.0 - s_hi[a])
-        u += f
-        gx += gamma * f * (1.0 - s_lo[0] - s_hi[0])
-        gy += gamma * f * (1.0 - s_lo[1] - s_hi[1])
-        gz += gamma * f * (1.0 - s_lo[2] - s_hi[2])
-    return u, gx, gy, gz, nearest
 
 
 @numba.njit(cache=True)
-def box_distance_at(
-    x, y, z, lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius
-):  # pragma: no cover - compiled
+def box_distance_at(x, y, z, prm):  # pragma: no cover - compiled
     """Distance to the nearest undilated box, capped at dilation + r (a lower bound)."""
+    lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius = prm
     best = dil + radius
     c = _cell_of(x, y, z, origin, cell_m, dims)
     if c < 0:
@@ -349,26 +319,9 @@ def box_distance_at(
 
 
 @numba.njit(cache=True)
-def _field_many(
-    pts, out, lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius
-):  # pragma: no cover - compiled
+def _field_many(pts, out, prm):  # pragma: no cover - compiled
     for i in range(pts.shape[0]):
-        u, gx, gy, gz, _ = field_at(
-            pts[i, 0],
-            pts[i, 1],
-            pts[i, 2],
-            lo,
-            hi,
-            dil,
-            origin,
-            cell_m,
-            dims,
-            cell_start,
-            cell_items,
-            gamma,
-            beta,
-            radius,
-        )
+        u, gx, gy, gz, _ = field_at(pts[i, 0], pts[i, 1], pts[i, 2], prm)
         out[i, 0] = u
         out[i, 1] = gx
         out[i, 2] = gy
@@ -376,50 +329,13 @@ def _field_many(
 
 
 @numba.njit(cache=True)
-def _box_distance_many(
-    pts, out, lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius
-):  # pragma: no cover - compiled
+def _box_distance_many(pts, out, prm):  # pragma: no cover - compiled
     for i in range(pts.shape[0]):
-        out[i] = box_distance_at(
-            pts[i, 0],
-            pts[i, 1],
-            pts[i, 2],
-            lo,
-            hi,
-            dil,
-            origin,
-            cell_m,
-            dims,
-            cell_start,
-            cell_items,
-            gamma,
-            beta,
-            radius,
-        )
+        out[i] = box_distance_at(pts[i, 0], pts[i, 1], pts[i, 2], prm)
 
 
 @numba.njit(cache=True)
-def segment_clear(
-    ax,
-    ay,
-    az,
-    bx,
-    by,
-    bz,
-    min_distance,
-    min_step,
-    lo,
-    hi,
-    dil,
-    origin,
-    cell_m,
-    dims,
-    cell_start,
-    cell_items,
-    gamma,
-    beta,
-    radius,
-):  # pragma: no cover
+def segment_clear(ax, ay, az, bx, by, bz, min_distance, min_step, prm):  # pragma: no cover
     """True when every point of segment a→b is at least ``min_distance`` from every box.
 
     Sphere tracing on the box distance (a lower bound of the true obstacle distance, the
@@ -434,22 +350,7 @@ def segment_clear(
     s = 0.0
     while True:
         f = s / length if length > 0 else 0.0
-        d = box_distance_at(
-            ax + f * dx,
-            ay + f * dy,
-            az + f * dz,
-            lo,
-            hi,
-            dil,
-            origin,
-            cell_m,
-            dims,
-            cell_start,
-            cell_items,
-            gamma,
-            beta,
-            radius,
-        )
+        d = box_distance_at(ax + f * dx, ay + f * dy, az + f * dz, prm)
         if d < min_distance:
             return False
         if s >= length:
@@ -469,6 +370,25 @@ def is_segment_clear(
     b = np.asarray(b_W, dtype=np.float64)
     return bool(
         segment_clear(
-            a[0], a[1], a[2], b[0], b[1], b[2], min_distance_m, min_step_m, *field.params()
+            a[0], a[1], a[2], b[0], b[1], b[2], min_distance_m, min_step_m, field.params()
         )
     )
+
+
+@numba.njit(cache=True)
+def _segments_clear(path, min_distance, min_step, prm):  # pragma: no cover - compiled
+    out = np.empty(path.shape[0] - 1, dtype=np.bool_)
+    for i in range(path.shape[0] - 1):
+        a, b = path[i], path[i + 1]
+        out[i] = segment_clear(a[0], a[1], a[2], b[0], b[1], b[2], min_distance, min_step, prm)
+    return out
+
+
+def segments_clear(
+    field: SigmoidField, path_W: ArrayLike, min_distance_m: float, min_step_m: float = 0.02
+) -> NDArray[np.bool_]:
+    """For each segment of an (N, 3) path: does it keep ``min_distance_m`` from the boxes?"""
+    path = check_points(path_W, "path_W")
+    if len(path) < 2:
+        return np.zeros(0, dtype=bool)
+    return _segments_clear(path, min_distance_m, min_step_m, field.params())

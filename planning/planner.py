@@ -19,9 +19,9 @@ from dataclasses import field as dc_field
 import numpy as np
 from numpy.typing import NDArray
 
-from planning.field import FieldConfig, SigmoidField
+from planning.field import FieldConfig, SigmoidField, segments_clear
 from planning.gradient import GradientConfig, plan_gradient
-from planning.metrics import PathMetrics, path_metrics, sample_path
+from planning.metrics import PathMetrics, path_length, path_metrics, sample_path
 from planning.moving_points import MovingPointsConfig, plan_moving_points
 from planning.ompl_planner import OmplConfig, plan_ompl
 from planning.postprocess import shortcut, smooth
@@ -239,38 +239,38 @@ def _default(scene: Scene, fld: SigmoidField, cfg: PlannerConfig, required: floa
     if not cfg.fallback:
         return raw
     if raw.is_exact:
-        path, fallback = raw.path_W, None
+        final = _postprocess(raw.path_W, fld, cfg, box_distance)
+        if _clearance_ok(scene, fld, final, required - cfg.tolerance_m):
+            return PlanResult(PlanStatus.EXACT, "safe-zone", final, None, None, 0.0, raw.iterations)
+        # the field-following path grazed the true geometry: OMPL plans the whole query
+        attempts = [_ompl(scene, scene.start_W, cfg, required)]
     else:
-        spliced = _splice_fallback(scene, raw.path_W, cfg, required)
-        if isinstance(spliced, PlanResult):
-            return replace(spliced, planner="safe-zone", fallback=cfg.ompl.planner)
-        path, fallback = spliced, cfg.ompl.planner
-    final = _postprocess(path, fld, cfg, box_distance)
-    if _clearance_ok(scene, fld, final, required - cfg.tolerance_m):
-        return PlanResult(PlanStatus.EXACT, "safe-zone", final, None, fallback, 0.0, raw.iterations)
-    # the field-following path grazed the true geometry: plan the whole query with OMPL
-    whole = _ompl(scene, scene.start_W, cfg, required)
-    path = _postprocess(whole.path_W, fld, cfg, box_distance) if whole.is_exact else whole.path_W
-    if whole.is_exact and not _clearance_ok(scene, fld, path, required - cfg.tolerance_m):
-        path = whole.path_W
-    return replace(whole, planner="safe-zone", fallback=cfg.ompl.planner, path_W=path)
+        # stuck: OMPL from where it got stuck, spliced onto the way there; OMPL from the start
+        # too, since the way into a trap can be a detour; the shorter path wins
+        attempts = [_splice(scene, raw.path_W, cfg, required),
+                    _ompl(scene, scene.start_W, cfg, required)]  # fmt: skip
+    exact = [a for a in attempts if a.is_exact]
+    if not exact:
+        return replace(attempts[-1], planner="safe-zone", fallback=cfg.ompl.planner)
+    finals = []
+    for attempt in exact:
+        final = _postprocess(attempt.path_W, fld, cfg, box_distance)
+        ok = _clearance_ok(scene, fld, final, required - cfg.tolerance_m)
+        finals.append(final if ok else attempt.path_W)  # OMPL's own path has the clearance
+    best = min(finals, key=path_length)
+    iterations = raw.iterations + sum(a.iterations for a in attempts)
+    return PlanResult(PlanStatus.EXACT, "safe-zone", best, None, cfg.ompl.planner, 0.0, iterations)
 
 
-def _splice_fallback(
-    scene: Scene, raw_path: NDArray, cfg: PlannerConfig, required: float
-) -> NDArray | PlanResult:
-    """OMPL from the last raw point with the required true clearance; the spliced path."""
+def _splice(scene: Scene, raw_path: NDArray, cfg: PlannerConfig, required: float) -> PlanResult:
+    """OMPL from the last raw point that has the required true clearance, spliced on."""
     d = scene.geometry.signed_distance(raw_path)
     ok = np.flatnonzero(d >= required)
     cut = int(ok[-1]) if len(ok) else 0
-    head = raw_path[: cut + 1]
-    tail = _ompl(scene, head[-1], cfg, required)
-    if not tail.is_exact and cut > 0:
-        head = raw_path[:1]
-        tail = _ompl(scene, scene.start_W, cfg, required)
+    tail = _ompl(scene, raw_path[cut], cfg, required)
     if not tail.is_exact:
         return tail
-    return np.vstack([head, tail.path_W[1:]])
+    return replace(tail, path_W=np.vstack([raw_path[: cut + 1], tail.path_W[1:]]))
 
 
 def _postprocess(
@@ -282,9 +282,13 @@ def _postprocess(
 
 
 def _clearance_ok(scene: Scene, fld: SigmoidField, path: NDArray, min_centre_m: float) -> bool:
-    """True when every point of ``path`` (every 0.05 m) keeps ``min_centre_m`` from the true
-    geometry.  The boxes cover the geometry, so points far enough from them need no exact
-    distance."""
-    pts = sample_path(path, 0.05)
-    near = pts[fld.box_distance(pts) < min_centre_m]
-    return bool(len(near) == 0 or np.min(scene.geometry.signed_distance(near)) >= min_centre_m)
+    """True when all of ``path`` keeps ``min_centre_m`` from the true geometry (sampled every
+    0.05 m).  The boxes cover the geometry, so a segment clear of them needs no exact check."""
+    clear = segments_clear(fld, path, min_centre_m)
+    for i in np.flatnonzero(~clear):
+        if (
+            np.min(scene.geometry.signed_distance(sample_path(path[i : i + 2], 0.05)))
+            < min_centre_m
+        ):
+            return False
+    return True

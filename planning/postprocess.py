@@ -37,9 +37,9 @@ def shortcut(path_W: NDArray[np.float64], field: SigmoidField, min_distance_m: f
     if len(path_W) <= 2:
         return path_W.copy()
     path = np.ascontiguousarray(path_W, dtype=np.float64)
-    forward = path[_shortcut_indices(path, min_distance_m, *field.params())]
+    forward = path[_shortcut_indices(path, min_distance_m, field.params())]
     backward = np.ascontiguousarray(forward[::-1])  # a second pass from the goal's end
-    return backward[_shortcut_indices(backward, min_distance_m, *field.params())][::-1].copy()
+    return backward[_shortcut_indices(backward, min_distance_m, field.params())][::-1].copy()
 
 
 def smooth(
@@ -72,7 +72,7 @@ def smooth(
     for _ in range(iterations):
         if len(path) <= 2:
             break
-        path = _drop_duplicates(_chaikin_pass(path, min_distance_m, max_cut_m, *field.params()))
+        path = _drop_duplicates(_chaikin_pass(path, min_distance_m, max_cut_m, field.params()))
     return path
 
 
@@ -84,22 +84,7 @@ def _drop_duplicates(path: NDArray, tol_m: float = 1e-6) -> NDArray:
 
 
 @numba.njit(cache=True)
-def _shortcut_indices(
-    path,
-    min_distance,
-    lo,
-    hi,
-    dil,
-    origin,
-    cell_m,
-    dims,
-    cell_start,
-    cell_items,
-    gamma,
-    beta,
-    radius,
-):  # pragma: no cover
-    prm = (lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius)
+def _shortcut_indices(path, min_distance, prm):  # pragma: no cover
     n = path.shape[0]
     keep = [0]
     i = 0
@@ -119,7 +104,7 @@ def _shortcut_indices(
                 path[j, 2],
                 min_distance,
                 0.02,
-                *prm,
+                prm,
             ):
                 good = j
                 if j == n - 1:
@@ -139,7 +124,7 @@ def _shortcut_indices(
                 path[mid, 2],
                 min_distance,
                 0.02,
-                *prm,
+                prm,
             ):
                 good = mid
             else:
@@ -150,25 +135,9 @@ def _shortcut_indices(
 
 
 @numba.njit(cache=True)
-def _chaikin_pass(
-    path,
-    min_distance,
-    max_cut,
-    lo,
-    hi,
-    dil,
-    origin,
-    cell_m,
-    dims,
-    cell_start,
-    cell_items,
-    gamma,
-    beta,
-    radius,
-):  # pragma: no cover - compiled
+def _chaikin_pass(path, min_distance, max_cut, prm):  # pragma: no cover - compiled
     """One corner-cutting pass: each corner P_i becomes the two points at most ``max_cut``
     along its adjacent segments (a quarter of each) when the chord between them is clear."""
-    prm = (lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius)
     n = path.shape[0]
     out = np.empty((2 * n, 3))
     out[0] = path[0]
@@ -184,7 +153,7 @@ def _chaikin_pass(
                 a[:] = path[i] + f * d
             else:
                 b[:] = path[i] + f * d
-        if segment_clear(a[0], a[1], a[2], b[0], b[1], b[2], min_distance, 0.02, *prm):
+        if segment_clear(a[0], a[1], a[2], b[0], b[1], b[2], min_distance, 0.02, prm):
             out[m] = a
             out[m + 1] = b
             m += 2

@@ -53,22 +53,25 @@ class SafeZoneConfig:
         2-D mode: the path stays at the start's altitude (the goal must share it).
     release_steps : int
         Free steps after which the held sliding side is forgotten.
+    side_horizon : int
+        Steps each candidate side is slid ahead on a fresh contact to choose between them.
     """
 
-    step_m: float = 0.1
+    step_m: float = 0.15
     max_stride_m: float = 2.0
     max_steps: int = 6000
     progress_window: int = 250
     progress_m: float = 0.05
     planar: bool = False
     release_steps: int = 20
+    side_horizon: int = 20
 
     def __post_init__(self) -> None:
         for name in ("step_m", "max_stride_m", "progress_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"SafeZoneConfig.{name} must be finite and > 0, got {v!r}")
-        for name in ("max_steps", "progress_window", "release_steps"):
+        for name in ("max_steps", "progress_window", "release_steps", "side_horizon"):
             if getattr(self, name) < 1:
                 raise ValueError(f"SafeZoneConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.max_stride_m < self.step_m:
@@ -119,11 +122,12 @@ def plan_safe_zone(
         cfg.progress_window,
         cfg.progress_m,
         cfg.release_steps,
+        cfg.side_horizon,
         field.u_safe,
         field.config.offset_m,
         goal_distance_m,
         out,
-        *field.params(),
+        field.params(),
     )
     time_ms = (time.perf_counter() - t0) * 1e3
     path = out[:n].copy()
@@ -146,32 +150,9 @@ def _norm(x, y, z):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def _run(
-    start,
-    goal,
-    planar,
-    step,
-    max_stride,
-    max_steps,
-    window,
-    progress_m,
-    release_steps,
-    u_safe,
-    offset,
-    goal_distance,
-    out,
-    lo,
-    hi,
-    dil,
-    origin,
-    cell_m,
-    dims,
-    cell_start,
-    cell_items,
-    gamma,
-    beta,
-    radius,
-):  # pragma: no cover - compiled
-    prm = (lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius)
+    start, goal, planar, step, max_stride, max_steps, window, progress_m, release_steps,
+    horizon, u_safe, offset, goal_distance, out, prm,
+):  # fmt: skip  # pragma: no cover - compiled
     x = start.copy()
     out[0] = x
     n = 1
@@ -181,14 +162,13 @@ def _run(
     has_side = False
     free_steps = 0
     in_contact = False
-    log_u_target = math.log(u_safe * 0.98)
     for k in range(max_steps):
         tx, ty, tz = goal[0] - x[0], goal[1] - x[1], goal[2] - x[2]
         dist = _norm(tx, ty, tz)
-        u0, gx, gy, gz, nearest = field_at(x[0], x[1], x[2], *prm)
+        _, gx, gy, gz, nearest = field_at(x[0], x[1], x[2], prm)
         # final approach: the goal may sit closer to an obstacle than the field boundary
         if dist <= max(max_stride, 1.0) and segment_clear(
-            x[0], x[1], x[2], goal[0], goal[1], goal[2], goal_distance, 0.02, *prm
+            x[0], x[1], x[2], goal[0], goal[1], goal[2], goal_distance, 0.02, prm
         ):
             out[n] = goal
             return n + 1, 0, k
@@ -203,7 +183,7 @@ def _run(
         for attempt in range(0 if in_contact else 2):
             s = stride if attempt == 0 else min(step, dist)
             px, py, pz = x[0] + s * gdx, x[1] + s * gdy, x[2] + s * gdz
-            u1, _, _, _, _ = field_at(px, py, pz, *prm)
+            u1, _, _, _, _ = field_at(px, py, pz, prm)
             if u1 < u_safe:
                 x[0], x[1], x[2] = px, py, pz
                 moved = True
@@ -215,52 +195,18 @@ def _run(
             if free_steps >= release_steps:
                 has_side = False
         else:
-            # 2. slide along the boundary: tangent to the level set, side held
+            # 2. slide along the boundary on the held side
             in_contact = True
             free_steps = 0
-            if planar:
-                gz = 0.0
-            gn = _norm(gx, gy, gz)
-            if gn < 1e-12:  # flat field (deep inside a box): push along the goal direction
-                nx, ny, nz = gdx, gdy, gdz
-            else:
-                nx, ny, nz = gx / gn, gy / gn, gz / gn
-            dot = gdx * nx + gdy * ny + gdz * nz
-            ttx, tty, ttz = gdx - dot * nx, gdy - dot * ny, gdz - dot * nz
-            tn = _norm(ttx, tty, ttz)
-            if has_side:
-                dot = held[0] * nx + held[1] * ny + held[2] * nz
-                hx, hy, hz = held[0] - dot * nx, held[1] - dot * ny, held[2] - dot * nz
-                hn = _norm(hx, hy, hz)
-                if hn < 1e-9:
-                    has_side = False
-                elif tn > 0.2 and (ttx * hx + tty * hy + ttz * hz) > 0:
-                    hx, hy, hz = ttx / tn, tty / tn, ttz / tn
-                else:
-                    hx, hy, hz = hx / hn, hy / hn, hz / hn
             if not has_side:
-                if tn > 0.3:
-                    hx, hy, hz = ttx / tn, tty / tn, ttz / tn
-                else:
-                    hx, hy, hz = _choose_side(x, nx, ny, nz, goal, planar, prm)
+                held[:] = _choose_side(x, gx, gy, gz, goal, planar, step, u_safe, horizon, prm)
                 has_side = True
-            held[0], held[1], held[2] = hx, hy, hz
-            px, py, pz = x[0] + step * hx, x[1] + step * hy, x[2] + step * hz
-            # Newton steps on ln U back onto the level set U = U_safe
-            for _ in range(10):
-                u1, qx, qy, qz, _ = field_at(px, py, pz, *prm)
-                if u1 < u_safe:
-                    break
-                if planar:
-                    qz = 0.0
-                g2 = (qx * qx + qy * qy + qz * qz) / (u1 * u1)
-                if g2 < 1e-18:
-                    break
-                phi = math.log(u1) - log_u_target
-                px -= phi * qx / u1 / g2
-                py -= phi * qy / u1 / g2
-                pz -= phi * qz / u1 / g2
+            px, py, pz, hx, hy, hz = _slide(
+                x[0], x[1], x[2], gx, gy, gz, held[0], held[1], held[2], gdx, gdy, gdz,
+                planar, step, u_safe, prm,
+            )  # fmt: skip
             x[0], x[1], x[2] = px, py, pz
+            held[0], held[1], held[2] = hx, hy, hz
         out[n] = x
         n += 1
         d = _norm(goal[0] - x[0], goal[1] - x[1], goal[2] - x[2])
@@ -273,40 +219,124 @@ def _run(
 
 
 @numba.njit(cache=True)
-def _choose_side(x, nx, ny, nz, goal, planar, prm):  # pragma: no cover - compiled
-    """Head-on contact: the perpendicular whose probe ahead meets the lowest field."""
-    hn = math.sqrt(nx * nx + ny * ny)
+def _slide(
+    x, y, z, gx, gy, gz, hx, hy, hz, gdx, gdy, gdz, planar, step, u_safe, prm
+):  # pragma: no cover - compiled
+    """One step α along the boundary from (x, y, z), where ∇U = (gx, gy, gz).
+
+    The held direction h is projected on the tangent plane; the goal-ward tangent replaces
+    it when the two agree.  The new point is pulled back onto U = U_safe by Newton steps on
+    ln U.  Returns the new point and the new held direction.
+    """
+    if planar:
+        gz = 0.0
+    gn = _norm(gx, gy, gz)
+    if gn < 1e-12:  # flat field (deep inside a box): no tangent plane, keep the direction
+        nx, ny, nz = 0.0, 0.0, 0.0
+    else:
+        nx, ny, nz = gx / gn, gy / gn, gz / gn
+    dot = gdx * nx + gdy * ny + gdz * nz
+    tx, ty, tz = gdx - dot * nx, gdy - dot * ny, gdz - dot * nz
+    tn = _norm(tx, ty, tz)
+    dot = hx * nx + hy * ny + hz * nz
+    hx, hy, hz = hx - dot * nx, hy - dot * ny, hz - dot * nz
+    hn = _norm(hx, hy, hz)
+    if tn > 0.2 and (tx * hx + ty * hy + tz * hz) > 0.0:
+        hx, hy, hz = tx / tn, ty / tn, tz / tn
+    elif hn > 1e-9:
+        hx, hy, hz = hx / hn, hy / hn, hz / hn
+    elif tn > 1e-9:
+        hx, hy, hz = tx / tn, ty / tn, tz / tn
+    px, py, pz = x + step * hx, y + step * hy, z + step * hz
+    log_target = math.log(u_safe * 0.98)
+    for _ in range(10):
+        u1, qx, qy, qz, _ = field_at(px, py, pz, prm)
+        if u1 < u_safe:
+            break
+        if planar:
+            qz = 0.0
+        g2 = (qx * qx + qy * qy + qz * qz) / (u1 * u1)
+        if g2 < 1e-18:
+            break
+        phi = math.log(u1) - log_target
+        px -= phi * qx / u1 / g2
+        py -= phi * qy / u1 / g2
+        pz -= phi * qz / u1 / g2
+    return px, py, pz, hx, hy, hz
+
+
+@numba.njit(cache=True)
+def _choose_side(x, gx, gy, gz, goal, planar, step, u_safe, horizon, prm):  # pragma: no cover
+    """The sliding direction for a fresh contact, by looking ahead.
+
+    Candidates: the goal-ward tangent and its opposite (and, in 3-D, the two tangents
+    across them); head-on, the horizontal perpendiculars ±V90 = ±(−n_y, n_x, 0) and, in
+    3-D, the vertical tangent up and down.  Each is slid for up to ``horizon`` steps, until
+    the goal lies away from the obstacle; the one with the least distance slid plus
+    straight-line distance left to the goal wins (ties: the first).
+    """
+    if planar:
+        gz = 0.0
+    gn = max(_norm(gx, gy, gz), 1e-12)
+    nx, ny, nz = gx / gn, gy / gn, gz / gn
+    dx, dy, dz = goal[0] - x[0], goal[1] - x[1], goal[2] - x[2]
+    dn = max(_norm(dx, dy, dz), 1e-12)
+    dx, dy, dz = dx / dn, dy / dn, dz / dn
+    dot = dx * nx + dy * ny + dz * nz
+    tx, ty, tz = dx - dot * nx, dy - dot * ny, dz - dot * nz
+    tn = _norm(tx, ty, tz)
     cands = np.zeros((4, 3))
     count = 0
-    if hn > 1e-6:  # horizontal perpendiculars ±V90 = ±(−n_y, n_x, 0)
-        cands[0, 0], cands[0, 1] = -ny / hn, nx / hn
-        cands[1, 0], cands[1, 1] = ny / hn, -nx / hn
+    if tn > 0.05:
+        tx, ty, tz = tx / tn, ty / tn, tz / tn
+        cands[0, 0], cands[0, 1], cands[0, 2] = tx, ty, tz
+        cands[1, 0], cands[1, 1], cands[1, 2] = -tx, -ty, -tz
         count = 2
-    if not planar:  # the vertical tangent, up and down
-        vx, vy, vz = -nz * nx, -nz * ny, 1.0 - nz * nz
-        vn = _norm(vx, vy, vz)
-        if vn > 1e-6:
-            for a, v in enumerate((vx / vn, vy / vn, vz / vn)):
-                cands[count, a] = v
-                cands[count + 1, a] = -v
-            count += 2
+        if not planar:  # across: n × t
+            bx, by, bz = ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
+            bn = _norm(bx, by, bz)
+            if bn > 1e-6:
+                cands[2, 0], cands[2, 1], cands[2, 2] = bx / bn, by / bn, bz / bn
+                cands[3, 0], cands[3, 1], cands[3, 2] = -bx / bn, -by / bn, -bz / bn
+                count = 4
+    else:
+        hn = math.sqrt(nx * nx + ny * ny)
+        if hn > 1e-6:
+            cands[0, 0], cands[0, 1] = -ny / hn, nx / hn
+            cands[1, 0], cands[1, 1] = ny / hn, -nx / hn
+            count = 2
+        if not planar:
+            vx, vy, vz = -nz * nx, -nz * ny, 1.0 - nz * nz
+            vn = _norm(vx, vy, vz)
+            if vn > 1e-6:
+                cands[count, 0], cands[count, 1], cands[count, 2] = vx / vn, vy / vn, vz / vn
+                cands[count + 1, 0] = -vx / vn
+                cands[count + 1, 1] = -vy / vn
+                cands[count + 1, 2] = -vz / vn
+                count += 2
     if count == 0:
-        return 1.0, 0.0, 0.0
+        return np.array([1.0, 0.0, 0.0])
     best_i = 0
-    best_cost = np.inf
+    best_score = np.inf
     for i in range(count):
-        cost = 0.0
-        for probe in (1.0, 2.0, 4.0):
-            u, _, _, _, _ = field_at(
-                x[0] + probe * cands[i, 0],
-                x[1] + probe * cands[i, 1],
-                x[2] + probe * cands[i, 2],
-                *prm,
+        px, py, pz = x[0], x[1], x[2]
+        hx, hy, hz = cands[i, 0], cands[i, 1], cands[i, 2]
+        qx, qy, qz = gx, gy, gz
+        slid = 0.0
+        for j in range(horizon):
+            if j > 0:
+                _, qx, qy, qz, _ = field_at(px, py, pz, prm)
+            ex, ey, ez = goal[0] - px, goal[1] - py, goal[2] - pz
+            en = max(_norm(ex, ey, ez), 1e-12)
+            ex, ey, ez = ex / en, ey / en, ez / en
+            if j > 0 and (ex * qx + ey * qy + (0.0 if planar else ez * qz)) < 0.0:
+                break  # released: from here the goal lies away from the obstacle
+            px, py, pz, hx, hy, hz = _slide(
+                px, py, pz, qx, qy, qz, hx, hy, hz, ex, ey, ez, planar, step, u_safe, prm
             )
-            cost += u
-        px, py, pz = x[0] + cands[i, 0], x[1] + cands[i, 1], x[2] + cands[i, 2]
-        cost += 1e-3 * _norm(goal[0] - px, goal[1] - py, goal[2] - pz)
-        if cost < best_cost - 1e-12:
-            best_cost = cost
+            slid += step
+        score = slid + _norm(goal[0] - px, goal[1] - py, goal[2] - pz)
+        if score < best_score - 1e-9:
+            best_score = score
             best_i = i
-    return cands[best_i, 0], cands[best_i, 1], cands[best_i, 2]
+    return cands[best_i].copy()

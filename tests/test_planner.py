@@ -90,3 +90,20 @@ def test_planner_config_validates():
         PlannerConfig(planner="a-star")
     with pytest.raises(ValueError, match="clearance_m"):
         PlannerConfig(clearance_m=float("nan"))
+
+
+def test_plans_beside_the_real_trier_rock_wall(shared_data):
+    # the real rock-slope mesh: a leg along the wall foot that the straight line grazes
+    mesh = shared_data / "outcrop_trier" / "terrain_without_rock.obj"
+    scene = scene_from_dict(
+        {
+            "bounds": {"min": [0, 40, 130.4], "max": [130, 152.4, 240]},
+            "start": [95, 104.5, 167.0],
+            "goal": [125, 94, 162.5],
+            "obstacles": [{"type": "mesh", "path": str(mesh)}],
+        },
+        name="trier",
+    )
+    straight = scene.geometry.signed_distance(np.linspace(scene.start_W, scene.goal_W, 400))
+    assert straight.min() < scene.vehicle_radius_m + CLEARANCE  # the planner has to deviate
+    check_success(scene, plan_scene(scene))

@@ -69,7 +69,7 @@ def test_detects_being_stuck_in_a_u_trap():
 
 def test_step_budget_is_a_timeout():
     res = plan_safe_zone(
-        head_on_pillar(), [0, 0, 2], [10, 0, 2], KEEP, SafeZoneConfig(max_steps=5, max_stride_m=0.1)
+        head_on_pillar(), [0, 0, 2], [10, 0, 2], KEEP, SafeZoneConfig(max_steps=5, max_stride_m=0.15)
     )
     assert res.status is PlanStatus.TIMEOUT
     assert "budget" in res.reason
