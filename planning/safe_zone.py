@@ -10,8 +10,9 @@ Which way to slide is chosen once on contact and held (hysteresis), so the path 
 oscillate: the tangent component of the goal direction when it is clear, otherwise the
 perpendicular (2-D: V90 = (−n_y, n_x); 3-D: also the vertical tangent) whose probe ahead
 meets the lowest field.  While sliding, the goal-ward tangent is followed only when it
-agrees with the held direction.  The thesis's step budget N_steps is kept, and being stuck
-is detected: no progress toward the goal over a window of steps is LOCAL_MINIMUM.
+agrees with the held direction.  The thesis's step budget N_steps is kept (TIMEOUT), and
+being stuck is detected as LOCAL_MINIMUM: no progress toward the goal over a window of
+steps, or oscillating in place (back where it was a few dozen steps before).
 
 In free space the planner strides farther than α: up to the distance to the nearest
 dilated box minus the boundary offset (sphere tracing), capped at ``max_stride_m``.
@@ -30,7 +31,7 @@ from numpy.typing import ArrayLike
 from planning.field import SigmoidField, field_at, segment_clear
 from planning.result import PlanResult, PlanStatus
 
-_EXACT, _LOCAL_MINIMUM, _TIMEOUT = 0, 1, 2
+_EXACT, _NO_PROGRESS, _TIMEOUT, _OSCILLATING = 0, 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,8 @@ class SafeZoneConfig:
         Steps without getting ``progress_m`` closer to the goal before LOCAL_MINIMUM.
     progress_m : float
         What counts as progress toward the goal [m].
+    oscillation_window : int
+        Steps after which being back within 2 α of the same place is LOCAL_MINIMUM.
     planar : bool
         2-D mode: the path stays at the start's altitude (the goal must share it).
     release_steps : int
@@ -62,6 +65,7 @@ class SafeZoneConfig:
     max_steps: int = 6000
     progress_window: int = 250
     progress_m: float = 0.05
+    oscillation_window: int = 40
     planar: bool = False
     release_steps: int = 20
     side_horizon: int = 20
@@ -71,7 +75,13 @@ class SafeZoneConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"SafeZoneConfig.{name} must be finite and > 0, got {v!r}")
-        for name in ("max_steps", "progress_window", "release_steps", "side_horizon"):
+        for name in (
+            "max_steps",
+            "progress_window",
+            "oscillation_window",
+            "release_steps",
+            "side_horizon",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"SafeZoneConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.max_stride_m < self.step_m:
@@ -121,6 +131,7 @@ def plan_safe_zone(
         cfg.max_steps,
         cfg.progress_window,
         cfg.progress_m,
+        cfg.oscillation_window,
         cfg.release_steps,
         cfg.side_horizon,
         field.u_safe,
@@ -133,7 +144,13 @@ def plan_safe_zone(
     path = out[:n].copy()
     if code == _EXACT:
         return PlanResult(PlanStatus.EXACT, "safe-zone", path, time_ms=time_ms, iterations=steps)
-    if code == _LOCAL_MINIMUM:
+    if code == _OSCILLATING:
+        reason = (
+            f"oscillating in place {np.linalg.norm(goal - path[-1]):.2f} m from the goal "
+            f"(back within {2 * cfg.step_m:g} m of where it was {cfg.oscillation_window} steps ago)"
+        )
+        return PlanResult(PlanStatus.LOCAL_MINIMUM, "safe-zone", path, reason, None, time_ms, steps)
+    if code == _NO_PROGRESS:
         reason = (
             f"no progress toward the goal over {cfg.progress_window} steps, "
             f"stuck {np.linalg.norm(goal - path[-1]):.2f} m from it"
@@ -150,8 +167,8 @@ def _norm(x, y, z):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def _run(
-    start, goal, planar, step, max_stride, max_steps, window, progress_m, release_steps,
-    horizon, u_safe, offset, goal_distance, out, prm,
+    start, goal, planar, step, max_stride, max_steps, window, progress_m, osc_window,
+    release_steps, horizon, u_safe, offset, goal_distance, out, prm,
 ):  # fmt: skip  # pragma: no cover - compiled
     x = start.copy()
     out[0] = x
@@ -215,6 +232,10 @@ def _run(
             last_progress = k
         elif k - last_progress > window:
             return n, 1, k + 1
+        if n > osc_window:  # oscillating in place: back where it was osc_window steps ago
+            back = out[n - 1 - osc_window]
+            if _norm(x[0] - back[0], x[1] - back[1], x[2] - back[2]) < 2.0 * step:
+                return n, 3, k + 1
     return n, 2, max_steps
 
 

@@ -62,14 +62,23 @@ def test_planar_mode_stays_at_the_start_altitude():
 
 def test_detects_being_stuck_in_a_u_trap():
     res = plan_safe_zone(u_trap(), [0, 0, 2], [12, 0, 2], KEEP, SafeZoneConfig(planar=True))
-    assert res.status in (PlanStatus.LOCAL_MINIMUM, PlanStatus.TIMEOUT)
-    assert res.reason
+    assert res.status is PlanStatus.LOCAL_MINIMUM
+    assert "oscillating in place" in res.reason
+    # with oscillation detection off, the no-progress window catches it
+    patient = SafeZoneConfig(planar=True, oscillation_window=100000)
+    res = plan_safe_zone(u_trap(), [0, 0, 2], [12, 0, 2], KEEP, patient)
+    assert res.status is PlanStatus.LOCAL_MINIMUM
+    assert "no progress" in res.reason
     assert np.linalg.norm(res.path_W[-1] - [12, 0, 2]) > 3.0
 
 
 def test_step_budget_is_a_timeout():
     res = plan_safe_zone(
-        head_on_pillar(), [0, 0, 2], [10, 0, 2], KEEP, SafeZoneConfig(max_steps=5, max_stride_m=0.15)
+        head_on_pillar(),
+        [0, 0, 2],
+        [10, 0, 2],
+        KEEP,
+        SafeZoneConfig(max_steps=5, max_stride_m=0.15),
     )
     assert res.status is PlanStatus.TIMEOUT
     assert "budget" in res.reason
