@@ -139,12 +139,13 @@ def field_boxes(scene: Scene, config: PlannerConfig) -> tuple[NDArray, NDArray]:
 def build_field(scene: Scene, config: PlannerConfig) -> SigmoidField:
     """The sigmoid field of ``scene``: its obstacle boxes plus six slabs that hold the bounds.
 
-    The boxes are dilated by radius + clearance − offset.  The bound slabs sit that same
-    distance outside the bounds, so their dilated faces lie on the bounds.
+    The boxes are dilated by radius + clearance − offset.  The bound slabs start at the
+    bounds, so the planner keeps the same clearance from the bounds (the ground, a ceiling)
+    as from an obstacle.
     """
     dilation = max(scene.vehicle_radius_m + config.clearance_m - config.field.offset_m, 0.0)
     lo, hi = field_boxes(scene, config)
-    slab_lo, slab_hi = _bound_slabs(scene.bounds_min_W - dilation, scene.bounds_max_W + dilation)
+    slab_lo, slab_hi = _bound_slabs(scene.bounds_min_W, scene.bounds_max_W)
     return SigmoidField(np.vstack([lo, slab_lo]), np.vstack([hi, slab_hi]), dilation, config.field)
 
 
