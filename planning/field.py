@@ -54,7 +54,7 @@ class FieldConfig:
 
     gamma_per_m: float = 8.0
     beta: float = 1.0
-    detection_radius_m: float = 1.5
+    detection_radius_m: float = 1.0
     offset_m: float = 0.15
 
     def __post_init__(self) -> None:
@@ -251,7 +251,7 @@ def _sigmoid(t):  # pragma: no cover - compiled
     return e / (1.0 + e)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=True)
 def field_at(x, y, z, prm):  # pragma: no cover - compiled
     """U, ∂U/∂x, ∂U/∂y, ∂U/∂z and the distance to the nearest dilated box within r."""
     lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius = prm

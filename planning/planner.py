@@ -49,6 +49,9 @@ class PlannerConfig:
         Box budget of the automatic resolution.
     fallback : bool
         ``safe-zone`` only: fall back to OMPL when stuck (off = the thesis's planner alone).
+    fallback_restarts : int
+        OMPL runs from the start (consecutive seeds) beside the spliced one in a fallback;
+        the shortest post-processed path wins.
     postprocess : bool
         Shortcut and smooth the default planner's path.
     tolerance_m : float
@@ -60,6 +63,7 @@ class PlannerConfig:
     resolution_m: float | None = None
     max_boxes: int = 3000
     fallback: bool = True
+    fallback_restarts: int = 3
     postprocess: bool = True
     tolerance_m: float = 0.05
     field: FieldConfig = dc_field(default_factory=FieldConfig)
@@ -73,6 +77,8 @@ class PlannerConfig:
             raise ValueError(f"planner must be one of {', '.join(PLANNERS)}; got {self.planner!r}")
         if not (math.isfinite(self.clearance_m) and self.clearance_m >= 0):
             raise ValueError(f"clearance_m must be finite and >= 0, got {self.clearance_m!r}")
+        if self.fallback_restarts < 1:
+            raise ValueError(f"fallback_restarts must be >= 1, got {self.fallback_restarts}")
         if self.resolution_m is not None and not (
             math.isfinite(self.resolution_m) and self.resolution_m > 0
         ):
@@ -192,7 +198,7 @@ def plan_scene(
     cfg = config or PlannerConfig()
     required = scene.vehicle_radius_m + cfg.clearance_m
     name = cfg.ompl.planner if cfg.planner == "ompl" else cfg.planner
-    ends = scene.geometry.signed_distance(np.vstack([scene.start_W, scene.goal_W]))
+    ends = [scene.geometry.nearest_distance(p) for p in (scene.start_W, scene.goal_W)]
     for which, d, status in (
         ("start", ends[0], PlanStatus.START_IN_COLLISION),
         ("goal", ends[1], PlanStatus.GOAL_IN_COLLISION),
@@ -244,12 +250,11 @@ def _default(scene: Scene, fld: SigmoidField, cfg: PlannerConfig, required: floa
         if _clearance_ok(scene, fld, final, required - cfg.tolerance_m):
             return PlanResult(PlanStatus.EXACT, "safe-zone", final, None, None, 0.0, raw.iterations)
         # the field-following path grazed the true geometry: OMPL plans the whole query
-        attempts = [_ompl(scene, scene.start_W, cfg, required)]
+        attempts = _restarts(scene, cfg, required)
     else:
         # stuck: OMPL from where it got stuck, spliced onto the way there; OMPL from the start
-        # too, since the way into a trap can be a detour; the shorter path wins
-        attempts = [_splice(scene, raw.path_W, cfg, required),
-                    _ompl(scene, scene.start_W, cfg, required)]  # fmt: skip
+        # too (the way into a trap can be a detour), with a few seeds: the shortest path wins
+        attempts = [_splice(scene, raw.path_W, cfg, required), *_restarts(scene, cfg, required)]
     exact = [a for a in attempts if a.is_exact]
     if not exact:
         return replace(attempts[-1], planner="safe-zone", fallback=cfg.ompl.planner)
@@ -261,6 +266,15 @@ def _default(scene: Scene, fld: SigmoidField, cfg: PlannerConfig, required: floa
     best = min(finals, key=path_length)
     iterations = raw.iterations + sum(a.iterations for a in attempts)
     return PlanResult(PlanStatus.EXACT, "safe-zone", best, None, cfg.ompl.planner, 0.0, iterations)
+
+
+def _restarts(scene: Scene, cfg: PlannerConfig, required: float) -> list[PlanResult]:
+    """OMPL from the start with ``cfg.fallback_restarts`` consecutive seeds."""
+    return [
+        _ompl(scene, scene.start_W, replace(cfg, ompl=replace(cfg.ompl, seed=cfg.ompl.seed + i)),
+              required)
+        for i in range(cfg.fallback_restarts)
+    ]  # fmt: skip
 
 
 def _splice(scene: Scene, raw_path: NDArray, cfg: PlannerConfig, required: float) -> PlanResult:

@@ -41,6 +41,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from mapping.boxes import merge_voxels_zyx
+
 Boxes = tuple[NDArray[np.float64], NDArray[np.float64]]
 SignedDistanceFn = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 
@@ -48,7 +50,6 @@ __all__ = [
     "Boxes",
     "box_to_boxes",
     "cylinder_to_boxes",
-    "merge_voxels",
     "mesh_to_boxes",
     "quiet_numba_threading",
     "sphere_to_boxes",
@@ -309,59 +310,6 @@ def _mark_voxels(
                         occ_zyx[k, j, i] = True
 
 
-@numba.njit(cache=True)
-def _merge_zyx(occ_zyx: NDArray[np.bool_]) -> NDArray[np.int64]:
-    """Greedy box merge of a (nz, ny, nx) voxel grid: rows [i0, j0, k0, i1, j1, k1) ."""
-    nz, ny, nx = occ_zyx.shape
-    free = occ_zyx.copy()
-    out = np.empty((1024, 6), np.int64)
-    count = 0
-    for k in range(nz):
-        for j in range(ny):
-            for i in range(nx):
-                if not free[k, j, i]:
-                    continue
-                i1 = i + 1
-                while i1 < nx and free[k, j, i1]:
-                    i1 += 1
-                j1 = j + 1
-                while j1 < ny and free[k, j1, i:i1].all():
-                    j1 += 1
-                k1 = k + 1
-                while k1 < nz and free[k1, j:j1, i:i1].all():
-                    k1 += 1
-                free[k:k1, j:j1, i:i1] = False
-                if count == out.shape[0]:
-                    grown = np.empty((2 * count, 6), np.int64)
-                    grown[:count] = out
-                    out = grown
-                out[count, 0], out[count, 1], out[count, 2] = i, j, k
-                out[count, 3], out[count, 4], out[count, 5] = i1, j1, k1
-                count += 1
-    return out[:count].copy()
-
-
-def merge_voxels(occupied: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Merge occupied voxels greedily into few boxes (grow along x, then y, then z).
-
-    Parameters
-    ----------
-    occupied : array-like, (nx, ny, nz) bool
-        Voxel grid indexed [i, j, k] (x, y, z).
-
-    Returns
-    -------
-    lo_ijk, hi_ijk : (K, 3) int64
-        Voxel index ranges [lo, hi) of each box; the boxes are disjoint and their union is
-        exactly the occupied set.
-    """
-    occ = np.asarray(occupied, dtype=bool)
-    if occ.ndim != 3:
-        raise ValueError(f"occupied: expected a 3-D grid (nx, ny, nz), got shape {occ.shape}")
-    rows = _merge_zyx(np.ascontiguousarray(occ.transpose(2, 1, 0)))
-    return rows[:, :3].copy(), rows[:, 3:].copy()
-
-
 def triangles_to_voxels(
     vertices_W: ArrayLike,
     triangles: ArrayLike,
@@ -477,7 +425,7 @@ def mesh_to_boxes(
                 return origin + (ijk + 0.5) * voxel
 
             _fill_interior(occ_zyx, centre_of, signed_distance)
-        rows = _merge_zyx(occ_zyx)
+        rows = merge_voxels_zyx(occ_zyx)
         rows[:, [0, 3]] += x_begin
         lows.append(rows[:, :3])
         highs.append(rows[:, 3:])

@@ -44,18 +44,18 @@ def test_gradient_matches_finite_differences():
 def test_wall_at_x3_repels_toward_minus_x():
     # a wall whose face is at x = 3 m: in front of it the descent direction -grad U is -x
     field = SigmoidField([[3.0, -50, -50]], [[4.0, 50, 50]], 0.0, CFG)
-    pts = np.array([[2.0, 0, 0], [2.5, 3, 1], [1.5, -7, 4], [2.9, 0, 0]])
+    pts = np.array([[2.2, 0, 0], [2.5, 3, 1], [2.3, -7, 4], [2.9, 0, 0]])  # within the radius
     grad = field.gradient(pts)
     descent = -grad / np.linalg.norm(grad, axis=1, keepdims=True)
     np.testing.assert_allclose(descent, np.tile([-1.0, 0, 0], (4, 1)), atol=1e-9)
     # and the field grows toward the wall
-    assert np.all(np.diff(field.value(np.c_[np.linspace(1, 3, 5), np.zeros((5, 2))])) > 0)
+    assert np.all(np.diff(field.value(np.c_[np.linspace(2.1, 3, 5), np.zeros((5, 2))])) > 0)
 
 
 def test_point_obstacle_is_the_box_with_lo_equal_hi():
     o = np.array([1.0, 2.0, 3.0])
     field = SigmoidField([o], [o], 0.0, CFG)
-    pts = o + np.random.default_rng(1).uniform(-0.8, 0.8, (50, 3))  # within the radius
+    pts = o + np.random.default_rng(1).uniform(-0.55, 0.55, (50, 3))  # within the radius
     g, b = CFG.gamma_per_m, CFG.beta
     thesis = b * np.prod(sigmoid(g * (pts - o)) * sigmoid(-g * (pts - o)), axis=1)  # eq. (12)
     np.testing.assert_allclose(field.value(pts), thesis, rtol=1e-9, atol=1e-9)

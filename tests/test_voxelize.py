@@ -172,26 +172,6 @@ def test_resolution_is_checked() -> None:
 # --- voxels and meshes ---------------------------------------------------------------------
 
 
-def test_merge_voxels_is_an_exact_disjoint_partition() -> None:
-    rng = np.random.default_rng(0)
-    occ = rng.uniform(size=(12, 9, 7)) < 0.6
-    occ[2:9, 1:8, 1:6] = True  # a solid block in the middle
-    lo, hi = voxelize.merge_voxels(occ)
-    rebuilt = np.zeros(occ.shape, dtype=np.int64)
-    for a, b in zip(lo, hi, strict=True):
-        rebuilt[a[0] : b[0], a[1] : b[1], a[2] : b[2]] += 1
-    np.testing.assert_array_equal(rebuilt, occ.astype(np.int64))  # union exact, no overlap
-    assert len(lo) < occ.sum() / 3
-
-
-def test_merge_voxels_cuboid_is_one_box() -> None:
-    occ = np.zeros((6, 5, 4), dtype=bool)
-    occ[1:5, 2:4, 0:3] = True
-    lo, hi = voxelize.merge_voxels(occ)
-    np.testing.assert_array_equal(lo, [[1, 2, 0]])
-    np.testing.assert_array_equal(hi, [[5, 4, 3]])
-
-
 def test_triangle_voxels_have_no_gaps_and_no_strays() -> None:
     rng = np.random.default_rng(0)
     verts = np.array([[0.13, 0.21, 0.07], [3.71, 1.02, 2.43], [1.17, 2.93, 0.61]])
