@@ -68,7 +68,7 @@ class SafeZoneConfig:
     oscillation_window: int = 40
     planar: bool = False
     release_steps: int = 20
-    side_horizon: int = 20
+    side_horizon: int = 12
 
     def __post_init__(self) -> None:
         for name in ("step_m", "max_stride_m", "progress_m"):
