@@ -177,6 +177,97 @@ def _cell_candidates(
     return offsets, cands
 
 
+def _candidate_lists(
+    centers: NDArray[np.float64],
+    slack: float,
+    kinds: NDArray[np.int64],
+    params: NDArray[np.float64],
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """CSR candidate lists of :func:`_cell_candidates`, without testing every primitive.
+
+    Each primitive k lies in a ball of radius R_k about its centre, so
+    |c − centre_k| − R_k <= d_k(c) <= |c − centre_k| + R_k.  The nearest few centres give
+    an upper bound U(c) of min_j d_j(c); a primitive can be a candidate only if
+    |c − centre_k| <= U(c) + slack + R_k.  Primitives are grouped by radius (factors of
+    two), one KD-tree per group, so each group is searched with its own largest radius.
+    Same lists as the brute force, at a fraction of the cost for many primitives
+    (occupancy-map voxels).
+    """
+    n = len(kinds)
+    if n <= 64:
+        return _cell_candidates(centers, slack, kinds, params)
+    from scipy.spatial import cKDTree
+
+    radii = np.linalg.norm(params[:, 3:6], axis=1)  # half sizes or radius and half height
+    group = np.ceil(np.log2(np.maximum(radii, 1e-3) / 0.25)).astype(np.int64)
+    trees = []
+    upper = np.full(len(centers), np.inf)
+    for g in np.unique(group):
+        ids = np.flatnonzero(group == g)
+        tree = cKDTree(params[ids, :3])
+        k = min(4, len(ids))
+        dd, ii = tree.query(centers, k=k)
+        dd, ii = dd.reshape(len(centers), k), ii.reshape(len(centers), k)
+        upper = np.minimum(upper, np.min(dd + radii[ids][ii], axis=1))
+        trees.append((ids, tree, float(radii[ids].max())))
+    parts = []
+    for ids, tree, r_max in trees:
+        near = tree.query_ball_point(centers, upper + slack + r_max)
+        lengths = np.fromiter((len(x) for x in near), dtype=np.int64, count=len(near))
+        flat = np.concatenate([np.asarray(x, dtype=np.int64) for x in near]) if lengths.sum() else (
+            np.zeros(0, dtype=np.int64)
+        )  # fmt: skip
+        parts.append((lengths, ids[flat]))
+    lengths = np.sum([p[0] for p in parts], axis=0)
+    pre_offsets = np.zeros(len(centers) + 1, dtype=np.int64)
+    np.cumsum(lengths, out=pre_offsets[1:])
+    pre = np.empty(pre_offsets[-1], dtype=np.int64)
+    fill = pre_offsets[:-1].copy()
+    for part_lengths, part_ids in parts:
+        _scatter_candidates(fill, part_lengths, part_ids, pre)
+    return _filter_candidates(centers, slack, kinds, params, pre_offsets, pre)
+
+
+@numba.njit(cache=True)
+def _scatter_candidates(fill, lengths, flat, pre):  # pragma: no cover - compiled
+    """Append each cell's run of ``flat`` (lengths[m] items) at position fill[m]."""
+    src = 0
+    for m in range(len(lengths)):
+        for j in range(lengths[m]):
+            pre[fill[m] + j] = flat[src + j]
+        fill[m] += lengths[m]
+        src += lengths[m]
+
+
+@numba.njit(cache=True, parallel=True)
+def _filter_candidates(centers, slack, kinds, params, pre_offsets, pre):  # pragma: no cover
+    """Keep, per cell, the pre-candidates with d_k(c) <= min_j d_j(c) + slack (CSR)."""
+    m_cells = centers.shape[0]
+    best = np.full(m_cells, np.inf)
+    counts = np.zeros(m_cells, np.int64)
+    for m in numba.prange(m_cells):
+        x, y, z = centers[m, 0], centers[m, 1], centers[m, 2]
+        for t in range(pre_offsets[m], pre_offsets[m + 1]):
+            k = pre[t]
+            best[m] = min(best[m], _primitive_sd(kinds[k], params, k, x, y, z))
+        for t in range(pre_offsets[m], pre_offsets[m + 1]):
+            k = pre[t]
+            if _primitive_sd(kinds[k], params, k, x, y, z) <= best[m] + slack:
+                counts[m] += 1
+    offsets = np.zeros(m_cells + 1, np.int64)
+    offsets[1:] = np.cumsum(counts)
+    cands = np.empty(offsets[-1], np.int64)
+    for m in numba.prange(m_cells):
+        x, y, z = centers[m, 0], centers[m, 1], centers[m, 2]
+        t = offsets[m]
+        for s in range(pre_offsets[m], pre_offsets[m + 1]):
+            k = pre[s]
+            if _primitive_sd(kinds[k], params, k, x, y, z) <= best[m] + slack:
+                cands[t] = k
+                t += 1
+    return offsets, cands
+
+
 def _primitives(obstacles: Sequence[Obstacle]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """Kernel tables: kinds (K,) and params (K, 8) = centre xyz, a, b, c, cos yaw, sin yaw.
 
@@ -276,7 +367,7 @@ class SceneGeometry:
         half_diagonal = 0.5 * math.sqrt(3.0) * cell
         tolerance = 1e-9 * (1.0 + float(np.abs(centers).max()))
         with voxelize.quiet_numba_threading():
-            self._offsets, self._cands = _cell_candidates(
+            self._offsets, self._cands = _candidate_lists(
                 centers, 2.0 * half_diagonal + tolerance, self._kinds, self._params
             )
         # Lower bounds of each mesh's distance over each cell; float32 inside Open3D.
