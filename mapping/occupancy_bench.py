@@ -1,0 +1,370 @@
+"""Benchmark of depth-frame fusion: the fast path against OctoMap's ``insertPointCloud``.
+
+Inputs are plain NumPy: depth images rendered analytically from a synthetic room (walls
+3-5 m away, a boulder, holes and noise) and, optionally, the real Kinect frames of the
+7-Scenes kitchen, back-projected with a small pinhole helper. Times are wall-clock
+milliseconds per frame; the fast and plain maps are fed the same frames alternately in one
+run, so machine load affects both alike. Numba compilation is excluded (warm-up call).
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from mapping import voxel_index as vi
+from mapping.occupancy import MappingConfig, OccupancyMap, occupied_iou
+
+Float64Array = npt.NDArray[np.float64]
+Frame = tuple[Float64Array, Float64Array]  # (points_W (N, 3), origin_W (3,)), metres
+
+# ------------------------------------------------------------------ frames
+
+
+def backproject(
+    depth_m: npt.ArrayLike, fx: float, fy: float, cx: float, cy: float,
+    cam2world: npt.ArrayLike,
+) -> Float64Array:
+    """Points of a pinhole depth image in the world frame.
+
+    Parameters
+    ----------
+    depth_m : (H, W) float, metres along the optical axis (z); 0 or non-finite = no reading
+    fx, fy, cx, cy : float, pinhole intrinsics [px]
+    cam2world : (4, 4) float, camera optical frame (x right, y down, z forward) -> world
+
+    Returns
+    -------
+    (N, 3) float64, metres, world frame: one point per valid pixel, row-major order.
+    """
+    z = np.asarray(depth_m, dtype=np.float64)
+    if z.ndim != 2:
+        raise ValueError(f"depth_m must have shape (H, W), got {z.shape}")
+    t = np.asarray(cam2world, dtype=np.float64)
+    if t.shape != (4, 4):
+        raise ValueError(f"cam2world must have shape (4, 4), got {t.shape}")
+    v, u = np.nonzero(np.isfinite(z) & (z > 0))
+    d = z[v, u]
+    p_c = np.stack([(u - cx) / fx * d, (v - cy) / fy * d, d], axis=1)
+    return np.ascontiguousarray(p_c @ t[:3, :3].T + t[:3, 3])
+
+
+def _camera_pose(position_W: Float64Array, yaw_rad: float) -> Float64Array:
+    """cam2world of a level camera looking along yaw (ENU, counter-clockwise from x)."""
+    fwd = np.array([math.cos(yaw_rad), math.sin(yaw_rad), 0.0])
+    right = np.array([math.sin(yaw_rad), -math.cos(yaw_rad), 0.0])
+    down = np.array([0.0, 0.0, -1.0])
+    t = np.eye(4)
+    t[:3, 0], t[:3, 1], t[:3, 2], t[:3, 3] = right, down, fwd, position_W
+    return t
+
+
+def render_room_depth(
+    width: int, height: int, fx: float, fy: float, cx: float, cy: float,
+    cam2world: Float64Array, rng: np.random.Generator, *,
+    noise_m: float = 0.005, hole_fraction: float = 0.05,
+) -> Float64Array:
+    """Depth image [m] of a synthetic room, shape (H, W); 0 marks a hole.
+
+    The room is the box x ∈ [-3, 4.2], y ∈ [-4, 4], z ∈ [-1.3, 2.2] m (world frame) with a
+    boulder (sphere of radius 0.7 m at (2.6, 0.9, -0.6) m). Gaussian depth noise of
+    ``noise_m`` and a ``hole_fraction`` of missing pixels, both drawn from ``rng``.
+    """
+    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
+    dirs_c = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
+    d = dirs_c @ cam2world[:3, :3].T  # optical z component is 1, so t is the depth
+    p = cam2world[:3, 3]
+    lo, hi = np.array([-3.0, -4.0, -1.3]), np.array([4.2, 4.0, 2.2])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_axes = np.where(d > 0, (hi - p) / d, np.where(d < 0, (lo - p) / d, np.inf))
+    t = t_axes.min(axis=1)
+    c, r = np.array([2.6, 0.9, -0.6]), 0.7
+    oc = p - c
+    b = d @ oc
+    a = np.einsum("ij,ij->i", d, d)
+    disc = b * b - a * (oc @ oc - r * r)
+    hit = disc > 0
+    t_s = np.full_like(t, np.inf)
+    t_s[hit] = (-b[hit] - np.sqrt(disc[hit])) / a[hit]
+    t = np.where((t_s > 0) & (t_s < t), t_s, t)
+    t = t + rng.normal(0.0, noise_m, t.shape)
+    t[rng.random(t.shape) < hole_fraction] = 0.0
+    return t.reshape(height, width)
+
+
+def room_sequence(
+    n_frames: int, width: int = 640, height: int = 480, *, fov_x_deg: float | None = None,
+    seed: int = 0,
+) -> list[Frame]:
+    """Frames of a camera sweeping the synthetic room (see ``render_room_depth``).
+
+    The camera slides from y = -0.6 to 0.6 m at x = 0, z = 0.2 m while yawing ±0.3 rad.
+    ``fov_x_deg`` None gives a Kinect-like 585 px focal length at 640 px (scaled with
+    ``width``); otherwise the horizontal field of view (square pixels).
+    """
+    rng = np.random.default_rng(seed)
+    if fov_x_deg is None:
+        f = 585.0 * width / 640.0
+    else:
+        f = (width / 2.0) / math.tan(math.radians(fov_x_deg) / 2.0)
+    cx, cy = (width - 1) / 2.0, (height - 1) / 2.0
+    frames: list[Frame] = []
+    for i in range(n_frames):
+        s = i / max(1, n_frames - 1)
+        pos = np.array([0.0, -0.6 + 1.2 * s, 0.2])
+        yaw = 0.3 * math.sin(2.0 * math.pi * s)
+        pose = _camera_pose(pos, yaw)
+        depth = render_room_depth(width, height, f, f, cx, cy, pose, rng)
+        frames.append((backproject(depth, f, f, cx, cy, pose), pos))
+    return frames
+
+
+def kitchen_sequence(root: Path, n_frames: int | None = None) -> list[Frame]:
+    """Real frames of the 7-Scenes kitchen (a dataset directory, TUM layout).
+
+    Reads ``sensor.json`` intrinsics, ``depth.txt`` and ``groundtruth.txt`` (camera to
+    world, matched by line order) and back-projects each uint16 depth PNG.
+    """
+    import json
+
+    import cv2  # only for the optional real-data benchmark
+
+    sensor = json.loads((root / "sensor.json").read_text())
+    units = float(sensor.get("depth_units_per_m", 1000))
+    names = [ln.split()[1] for ln in (root / "depth.txt").read_text().splitlines()
+             if ln.strip() and not ln.startswith("#")]
+    poses = [np.array(ln.split()[1:], dtype=np.float64)
+             for ln in (root / "groundtruth.txt").read_text().splitlines()
+             if ln.strip() and not ln.startswith("#")]
+    frames: list[Frame] = []
+    for name, pose in list(zip(names, poses, strict=False))[:n_frames]:
+        raw = cv2.imread(str(root / name), cv2.IMREAD_UNCHANGED)
+        if raw is None:
+            raise FileNotFoundError(f"cannot read depth image {root / name}")
+        t = np.eye(4)
+        t[:3, :3] = _quat_to_matrix(pose[3:7])
+        t[:3, 3] = pose[:3]
+        pts = backproject(raw.astype(np.float64) / units, sensor["fx"], sensor["fy"],
+                          sensor["cx"], sensor["cy"], t)
+        frames.append((pts, t[:3, 3].copy()))
+    return frames
+
+
+def _quat_to_matrix(q_xyzw: Float64Array) -> Float64Array:
+    x, y, z, w = q_xyzw / np.linalg.norm(q_xyzw)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+# ------------------------------------------------------------------ timing
+
+
+def _stats_ms(times_s: Sequence[float]) -> dict[str, float]:
+    a = np.asarray(times_s) * 1e3
+    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)),
+            "min": float(a.min())}
+
+
+def _warm_up(config: MappingConfig) -> None:
+    """Run every numba kernel once so that compilation is not timed."""
+    m = OccupancyMap(config)
+    pts = np.array([[1.0, 0.0, 0.0], [1.0, 0.2, 0.1]])
+    m.insert_points(pts, np.zeros(3))
+    m.query(pts)
+    m.occupied_keys()
+
+
+def _run_pair(
+    frames: Sequence[Frame], config: MappingConfig,
+    fast: Callable[[OccupancyMap, Frame], object],
+    plain: Callable[[OccupancyMap, Frame], object],
+) -> dict[str, object]:
+    """Feed the same frames to two maps alternately; per-frame times and final IoU."""
+    a, b = OccupancyMap(config), OccupancyMap(config)
+    ta: list[float] = []
+    tb: list[float] = []
+    for fr in frames:
+        t0 = time.perf_counter()
+        fast(a, fr)
+        t1 = time.perf_counter()
+        plain(b, fr)
+        t2 = time.perf_counter()
+        ta.append(t1 - t0)
+        tb.append(t2 - t1)
+    t0 = time.perf_counter()
+    a.sync_octree()  # the deferred octree writes, counted in the amortised time
+    sync_s = time.perf_counter() - t0
+    fa, fb = _stats_ms(ta), _stats_ms(tb)
+    amortised = (sum(ta) + sync_s) / len(frames) * 1e3
+    return {
+        "resolution_m": config.resolution_m,
+        "n_frames": len(frames),
+        "points_per_frame": int(np.median([f[0].shape[0] for f in frames])),
+        "fast_ms": fa, "plain_ms": fb,
+        "fast_final_sync_ms": sync_s * 1e3,
+        "fast_ms_amortised_with_sync": amortised,
+        "speedup_median": fb["median"] / fa["median"],
+        "speedup_amortised": (sum(tb) / len(frames) * 1e3) / amortised,
+        "iou_occupied": occupied_iou(a, b),
+        "occupied_voxels_fast": int(a.occupied_keys().shape[0]),
+        "occupied_voxels_plain": int(b.occupied_keys().shape[0]),
+    }
+
+
+def _fast(m: OccupancyMap, fr: Frame) -> object:
+    return m.insert_points(fr[0], fr[1])
+
+
+def _plain(m: OccupancyMap, fr: Frame) -> object:
+    return m.insert_points_plain(fr[0], fr[1])
+
+
+def bench_fusion(
+    resolutions: Sequence[float] = (0.05, 0.1, 0.2),
+    *,
+    n_frames: int = 20,
+    max_range_m: float = 5.0,
+    kitchen_root: Path | None = None,
+    seed: int = 0,
+) -> dict[str, object]:
+    """Milliseconds per frame (median, p95, min), fast vs plain, and occupied-voxel IoU.
+
+    Parameters
+    ----------
+    resolutions : voxel edges [m] to measure.
+    n_frames : frames per sequence.
+    max_range_m : beam cut [m].
+    kitchen_root : a 7-Scenes kitchen dataset directory to add real frames (optional).
+    seed : seed of the synthetic frames (noise, holes).
+
+    Returns
+    -------
+    dict with ``machine`` (cores, load average), ``vga_synthetic`` (640×480 room),
+    ``tiny_8x8`` (an 8×8, 15° sensor like the TeraRanger Evo 64px) and, with
+    ``kitchen_root``, ``kitchen_real``: each a list of per-resolution results.
+    """
+    out: dict[str, object] = {
+        "machine": {"cpu_count": os.cpu_count(), "load_avg_1min": os.getloadavg()[0]},
+        "max_range_m": max_range_m,
+    }
+    suites: dict[str, list[Frame]] = {
+        "vga_synthetic": room_sequence(n_frames, 640, 480, seed=seed),
+        "tiny_8x8": room_sequence(max(n_frames, 50), 8, 8, fov_x_deg=15.0, seed=seed),
+    }
+    if kitchen_root is not None:
+        suites["kitchen_real"] = kitchen_sequence(Path(kitchen_root), n_frames)
+    for name, frames in suites.items():
+        rows = []
+        for res in resolutions:
+            cfg = MappingConfig(resolution_m=res, max_range_m=max_range_m)
+            _warm_up(cfg)
+            rows.append(_run_pair(frames, cfg, _fast, _plain))
+        out[name] = rows
+    out["machine_after"] = {"load_avg_1min": os.getloadavg()[0]}
+    return out
+
+
+def bench_ideas(
+    resolution_m: float = 0.1, *, n_frames: int = 8, max_range_m: float = 5.0, seed: int = 0
+) -> dict[str, object]:
+    """What each idea buys, on the synthetic VGA sequence at one resolution.
+
+    Variants against plain ``insertPointCloud`` (each with its own map, same frames):
+    ``plain_lazy`` (lazy_eval + one updateInnerOccupancy), ``plain_discretize``,
+    ``dedup_plain_lazy`` (one point per endpoint voxel, then lazy insertPointCloud),
+    ``fast`` (numba DDA + index, deferred octree writes), ``fast_sync_every_scan`` and
+    ``fast_ray_to_centre``. For the plain variants "amortised" equals the mean. Also the stage
+    times of the fast path and the per-voxel cost of OctoMap's update calls.
+    """
+    frames = room_sequence(n_frames, 640, 480, seed=seed)
+    cfg = MappingConfig(resolution_m=resolution_m, max_range_m=max_range_m)
+    _warm_up(cfg)
+    variants: dict[str, tuple[MappingConfig, Callable[[OccupancyMap, Frame], object]]] = {
+        "plain_lazy": (cfg, lambda m, f: m.insert_points_plain(f[0], f[1], lazy_eval=True)),
+        "plain_discretize": (cfg, lambda m, f: m.insert_points_plain(f[0], f[1],
+                                                                     discretize=True)),
+        "dedup_plain_lazy": (cfg, lambda m, f: m.insert_points_plain(
+            f[0], f[1], lazy_eval=True, dedup_endpoints=True)),
+        "fast": (cfg, _fast),
+        "fast_sync_every_scan": (replace(cfg, sync_octree_every_scan=True), _fast),
+        "fast_ray_to_centre": (replace(cfg, ray_to_voxel_centre=True), _fast),
+    }
+    out: dict[str, object] = {"resolution_m": resolution_m, "n_frames": n_frames,
+                              "load_avg_1min": os.getloadavg()[0]}
+    for name, (c, fn) in variants.items():
+        r = _run_pair(frames, c, fn, _plain)
+        out[name] = {"ms": r["fast_ms"], "plain_ms": r["plain_ms"],
+                     "ms_amortised_with_sync": r["fast_ms_amortised_with_sync"],
+                     "speedup_median": r["speedup_median"], "iou_vs_plain": r["iou_occupied"]}
+    out["fast_stages_ms"] = _fast_stages(frames, cfg)
+    out["update_call_us_per_voxel"] = _update_call_costs(cfg)
+    return out
+
+
+def _fast_stages(frames: Sequence[Frame], cfg: MappingConfig) -> dict[str, dict[str, float]]:
+    """Ms per frame of the fast path's stages (scan / index / octree sync every scan)."""
+    m = OccupancyMap(cfg)  # benchmark-only use of the adapter's internals
+    stages: dict[str, list[float]] = {"scan": [], "index": [], "octree_sync": []}
+    for pts, origin in frames:
+        t0 = time.perf_counter()
+        occ, free, _, _ = m._scan(pts, origin)
+        t1 = time.perf_counter()
+        ix = m._index
+        ix.keys, ix.vals, ix.tvals, ix.count, _, _, _, _, n_dirty = vi.apply_scan(
+            ix.keys, ix.vals, ix.tvals, ix.count, ix.level_mask, occ, free,
+            m._hit, m._miss, m._cmin, m._cmax, m._thr)
+        ix.n_dirty += int(n_dirty)
+        t2 = time.perf_counter()
+        m.sync_octree()
+        t3 = time.perf_counter()
+        for k, dt in zip(stages, (t1 - t0, t2 - t1, t3 - t2), strict=True):
+            stages[k].append(dt)
+    return {k: _stats_ms(v) for k, v in stages.items()}
+
+
+def _update_call_costs(cfg: MappingConfig, n: int = 20000, seed: int = 0) -> dict[str, float]:
+    """Microseconds per voxel of OctoMap's Python update calls (new voxels, lazy).
+
+    The plain list variant includes whatever cyclic-GC pass its 20 000 lists trigger.
+    """
+    rng = np.random.default_rng(seed)
+    centres = (rng.integers(0, 60, (n, 3)) + 0.5) * cfg.resolution_m
+    out: dict[str, float] = {}
+
+    def timed(name: str, fn: Callable[[Any], None]) -> None:
+        tree = OccupancyMap(cfg)._tree
+        t0 = time.perf_counter()
+        fn(tree)
+        out[name] = (time.perf_counter() - t0) / n * 1e6
+
+    def loop(tree: Any) -> None:
+        for c in centres:
+            tree.updateNode(c, False, True)
+
+    timed("updateNode_loop", loop)
+    def list_gc_paused(tree: Any) -> None:
+        gc.disable()
+        try:
+            tree.updateNodes(centres.tolist(), False, True)
+        finally:
+            gc.enable()
+
+    timed("updateNodes_ndarray", lambda t: t.updateNodes(centres, False, True))
+    timed("updateNodes_list_incl_tolist", lambda t: t.updateNodes(centres.tolist(), False, True))
+    timed("updateNodes_list_incl_tolist_gc_paused", list_gc_paused)
+    t0 = time.perf_counter()
+    centres.tolist()
+    out["tolist_only"] = (time.perf_counter() - t0) / n * 1e6
+    return out
