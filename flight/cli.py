@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,7 +34,21 @@ def build_parser() -> argparse.ArgumentParser:
         description="Plan from the scene's start to its goal with the obstacles known in "
         "advance. Writes one JSON object; exit 0 only when the goal is reached (EXACT).",
     )
-    plan.add_argument("scene", help="scene file (JSON or YAML, see ARCHITECTURE.md)")
+    plan.add_argument(
+        "scene", nargs="?", help="scene file (JSON or YAML, see ARCHITECTURE.md); or use --map"
+    )
+    plan.add_argument("--map", metavar="MAP.bt", help="plan on a saved OctoMap instead of a scene")
+    plan.add_argument("--start", metavar="X,Y,Z", help="with --map: start [m, world]")
+    plan.add_argument("--goal", metavar="X,Y,Z", help="with --map: goal [m, world]")
+    plan.add_argument(
+        "--radius-m", type=float, default=0.35, metavar="R", help="with --map: vehicle radius [m]"
+    )
+    plan.add_argument(
+        "--unknown",
+        choices=("obstacle-in-range", "free"),
+        default="obstacle-in-range",
+        help="with --map: unknown space within 5 m of the start is an obstacle (default), or free",
+    )
     plan.add_argument(
         "--json", required=True, metavar="OUT", help="write the result here; - = stdout"
     )
@@ -68,6 +83,26 @@ def build_parser() -> argparse.ArgumentParser:
         "scene's size, 0.1-1.0)",
     )
 
+    replay = sub.add_parser(
+        "replay",
+        help="replay a recorded dataset into a map (and plan on it)",
+        description="Filter, fuse into an OctoMap and extract obstacle boxes from every frame "
+        "of a dataset directory (ARCHITECTURE.md); write map.bt, obstacles.json, timings.json, "
+        "map.png and, with --goal, plan.json from the last camera position.",
+    )
+    replay.add_argument("dataset", help="dataset directory (TUM compatible)")
+    replay.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    replay.add_argument("--goal", metavar="X,Y,Z", help="plan to this point [m, world]")
+    replay.add_argument(
+        "--resolution-m", type=float, default=0.05, metavar="R", help="voxel size [m]"
+    )
+    replay.add_argument(
+        "--clearance-m", type=float, default=0.2, metavar="M", help="clearance of the plan [m]"
+    )
+    replay.add_argument(
+        "--radius-m", type=float, default=0.35, metavar="R", help="vehicle radius of the plan [m]"
+    )
+
     bench = sub.add_parser("bench", help="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench", required=True, metavar="WHAT")
     bp = bench_sub.add_parser(
@@ -96,6 +131,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             from flight.plan_command import run_plan
 
             return run_plan(args)
+        if args.command == "replay":
+            from flight.replay import run_replay
+
+            goal = parse_point(args.goal, "--goal") if args.goal else None
+            return run_replay(
+                Path(args.dataset), Path(args.out), goal, args.resolution_m, args.clearance_m,
+                args.radius_m,
+            )  # fmt: skip
         from planning.benchmark import run_planner_bench
 
         return run_planner_bench(args.seeds, Path(args.out), args.families, args.clearance_m)
@@ -105,6 +148,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         print(f"outcrop {args.command}: {exc}", file=sys.stderr)
         return 2
+
+
+def parse_point(text: str, option: str) -> tuple[float, float, float]:
+    """``"X,Y,Z"`` → three finite floats, or ValueError naming the option."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{option} expects X,Y,Z (three numbers in metres), got {text!r}")
+    return values[0], values[1], values[2]
 
 
 def write_json(obj: dict, target: str) -> None:

@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
+from pathlib import Path
 
 from planning.ompl_planner import OmplConfig
 from planning.planner import PlannerConfig, PlanOutcome, build_field, obstacle_boxes, plan_scene
 from planning.result import PlanStatus
-from planning.scene import SceneError, load_scene
+from planning.scene import Scene, SceneError, load_scene
+
+# map voxels are boxes already: the field takes them as they are (any resolution finer
+# than the voxels keeps each box whole)
+_MAP_BOX_RESOLUTION_M = 0.01
 
 
 def invalid_json(planner: str, status: PlanStatus, reason: str) -> dict:
@@ -44,15 +50,26 @@ def run_plan(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"outcrop plan: {exc}", file=sys.stderr)
         return 2
+    if (args.scene is None) == (args.map is None):
+        print("outcrop plan: give either a scene file or --map MAP.bt", file=sys.stderr)
+        return 2
+    if args.map is not None and args.resolution_m is None:
+        config = replace(config, resolution_m=_MAP_BOX_RESOLUTION_M)
+    extra: dict = {}
     try:
-        scene = load_scene(args.scene)
+        if args.map is None:
+            scene = load_scene(args.scene)
+        else:
+            scene, extra = _map_scene(args)
     except SceneError as exc:
         write_json(invalid_json(args.planner, exc.status, str(exc)), args.json)
         print(f"outcrop plan: {exc.status.value}: {exc}", file=sys.stderr)
         return 1
     field = build_field(scene, config)
     outcome = plan_scene(scene, config, field)
-    write_json(outcome.to_json(), args.json)
+    result = outcome.to_json()
+    result["metrics"].update(extra)
+    write_json(result, args.json)
     if args.plot:
         from planning.plot import plot_paths
 
@@ -73,6 +90,32 @@ def run_plan(args: argparse.Namespace) -> int:
         return 1
     print(line, file=stream)
     return 0
+
+
+def _map_scene(args: argparse.Namespace) -> tuple[Scene, dict]:
+    """The scene of ``outcrop plan --map``; SceneError (INVALID_SCENE) for bad input."""
+    from flight.cli import parse_point
+    from mapping.extract import ExtractionConfig
+    from mapping.occupancy import MapFileError, OccupancyMap
+    from planning.map_scene import scene_from_map
+
+    if not (args.start and args.goal):
+        raise SceneError("--map needs --start X,Y,Z and --goal X,Y,Z")
+    try:
+        start, goal = parse_point(args.start, "--start"), parse_point(args.goal, "--goal")
+        occupancy = OccupancyMap.load(args.map)
+    except (ValueError, MapFileError, OSError) as exc:
+        raise SceneError(f"{args.map}: {exc}") from None
+    scene, report = scene_from_map(
+        occupancy, start, goal, args.radius_m, ExtractionConfig(unknown=args.unknown),
+        name=Path(args.map).stem,
+    )  # fmt: skip
+    return scene, {
+        "map_resolution_m": report.resolution_m,
+        "unknown_policy": report.unknown_policy,
+        "occupied_boxes": report.n_occupied_boxes,
+        "unknown_boxes": report.n_unknown_boxes,
+    }
 
 
 def _label(outcome: PlanOutcome) -> str:

@@ -22,8 +22,11 @@ from numpy.typing import NDArray  # noqa: E402
 from planning.scene import Scene  # noqa: E402
 
 
-def draw_boxes(ax: Axes, lo: NDArray, hi: NDArray, axes: tuple[int, int], scene: Scene) -> None:
-    """Rectangles of the boxes projected on the plane of ``axes`` (0 = x, 1 = y, 2 = z)."""
+def draw_boxes(
+    ax: Axes, lo: NDArray, hi: NDArray, axes: tuple[int, int], z_range: tuple[float, float]
+) -> None:
+    """Rectangles of the boxes projected on the plane of ``axes`` (0 = x, 1 = y, 2 = z);
+    seen from above they are shaded by the height of their top within ``z_range`` [m]."""
     if len(lo) == 0:
         return
     a, b = axes
@@ -33,7 +36,7 @@ def draw_boxes(ax: Axes, lo: NDArray, hi: NDArray, axes: tuple[int, int], scene:
     ]
     coll = PatchCollection(rects, cmap="Greys", linewidths=0, antialiased=False, alpha=0.8)
     if b != 2:  # top view: shade by the top of each box
-        zmin, zmax = scene.bounds_min_W[2], scene.bounds_max_W[2]
+        zmin, zmax = z_range
         coll.set_array(np.clip((hi[:, 2] - zmin) / max(zmax - zmin, 1e-9), 0, 1) * 0.7 + 0.3)
         coll.set_clim(0, 1)
     else:
@@ -71,7 +74,7 @@ def plot_paths(
         gridspec_kw={"height_ratios": [max(span[1], 1.0), max(span[2], 1.0)]},
     )
     for ax, axes, ylabel in ((top, (0, 1), "y north [m]"), (side, (0, 2), "z up [m]")):
-        draw_boxes(ax, lo, hi, axes, scene)
+        draw_boxes(ax, lo, hi, axes, (scene.bounds_min_W[2], scene.bounds_max_W[2]))
         a, b = axes
         colors = plt.get_cmap("tab10")
         for i, (label, path) in enumerate(paths):

@@ -1,0 +1,171 @@
+"""``outcrop replay DATASET --out DIR [--goal X,Y,Z]``: a recorded sequence → map, obstacles, plan.
+
+Each frame is filtered (range clipping, edge flyers, speckles, median), back-projected,
+fused into the OctoMap (fast path) and the obstacle boxes of the blocks it changed are
+merged again.  Writes ``map.bt``, ``obstacles.json``, ``timings.json``, ``map.png`` (the
+occupied voxels from above and from the side, with the path) and, with ``--goal``,
+``plan.json`` (the ``outcrop plan`` JSON) planned from the last camera position.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from mapping.extract import ExtractionConfig, ObstacleExtractor
+from mapping.occupancy import MappingConfig, OccupancyMap
+from perception.dataset import DatasetError, DepthDataset
+from perception.filters import DepthFilterConfig, filter_depth
+from planning.map_scene import scene_from_map
+from planning.planner import PlannerConfig, build_field, plan_scene
+from planning.scene import SceneError
+
+
+def _stats_ms(values: list[float]) -> dict:
+    a = np.asarray(values) * 1e3
+    if not len(a):
+        return {"median": None, "p95": None, "total": 0.0}
+    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)),
+            "total": float(a.sum())}  # fmt: skip
+
+
+def run_replay(
+    dataset: Path, out_dir: Path, goal: Sequence[float] | None, resolution_m: float,
+    clearance_m: float, radius_m: float = 0.35,
+) -> int:  # fmt: skip
+    """Replay ``dataset`` into ``out_dir``; returns the exit code."""
+    try:
+        source = DepthDataset.open(dataset)
+    except DatasetError as exc:
+        print(f"outcrop replay: {exc}", file=sys.stderr)
+        return 1
+    model = source.sensor.model
+    mapping = MappingConfig(resolution_m=resolution_m, max_range_m=model.max_range_m)
+    occupancy = OccupancyMap(mapping)
+    extractor = ObstacleExtractor(occupancy, ExtractionConfig(unknown="free"))
+    filters = DepthFilterConfig(min_range_m=model.min_range_m, max_range_m=model.max_range_m)
+    stages: dict[str, list[float]] = {"read": [], "filter": [], "fuse": [], "extract": []}
+    poses = []
+    t_start = time.perf_counter()
+    frames = iter(source)
+    bar = tqdm(desc="replay", unit="frame", file=sys.stderr, total=source.summary.n_listed)
+    while True:
+        t0 = time.perf_counter()
+        try:
+            frame = next(frames)
+        except StopIteration:
+            break
+        except DatasetError as exc:
+            bar.close()
+            print(f"outcrop replay: {exc}", file=sys.stderr)
+            return 1
+        t1 = time.perf_counter()
+        points_W = replace(frame, depth_m=filter_depth(frame.depth_m, filters)).points_W()
+        t2 = time.perf_counter()
+        report = occupancy.insert_points(points_W, frame.origin_W)
+        t3 = time.perf_counter()
+        extractor.update(report.changed)
+        t4 = time.perf_counter()
+        for key, a, b in (
+            ("read", t0, t1),
+            ("filter", t1, t2),
+            ("fuse", t2, t3),
+            ("extract", t3, t4),
+        ):
+            stages[key].append(b - a)
+        poses.append(frame.origin_W)
+        bar.update()
+    bar.close()
+    processing_s = time.perf_counter() - t_start
+    summary = source.summary
+    if not poses:
+        print(f"outcrop replay: no frame could be used ({summary.describe()})", file=sys.stderr)
+        return 1
+    out_dir.mkdir(parents=True, exist_ok=True)
+    occupancy.save(out_dir / "map.bt")
+    boxes = extractor.boxes()
+    (out_dir / "obstacles.json").write_text(json.dumps({
+        "resolution_m": resolution_m, "frame": "world",
+        "n_boxes": int(len(boxes.lo_W)),
+        "boxes": [{"lo": [round(float(v), 4) for v in a], "hi": [round(float(v), 4) for v in b]}
+                  for a, b in zip(boxes.lo_W, boxes.hi_W, strict=True)],
+    }) + "\n")  # fmt: skip
+    timings = {
+        "frames_used": len(poses), "frames_listed": summary.n_listed,
+        "skipped": {reason.name: n for reason, n in summary.skipped.items()},
+        "incomplete_recording": summary.incomplete,
+        "processing_s": processing_s, "stages_ms": {k: _stats_ms(v) for k, v in stages.items()},
+        "occupied_boxes": int(len(boxes.lo_W)),
+    }  # fmt: skip
+    path = np.zeros((0, 3))
+    code = 0
+    if goal is not None:
+        code, path = _plan(occupancy, poses[-1], goal, clearance_m, radius_m, out_dir)
+    (out_dir / "timings.json").write_text(json.dumps(timings, indent=1) + "\n")
+    _picture(boxes.lo_W, boxes.hi_W, np.array(poses), path, out_dir / "map.png", dataset.name)
+    print(f"replayed {len(poses)} frames in {processing_s:.2f} s ({summary.describe()}); "
+          f"{len(boxes.lo_W)} obstacle boxes; wrote {out_dir}")  # fmt: skip
+    return code
+
+
+def _plan(
+    occupancy: OccupancyMap, start: np.ndarray, goal: Sequence[float], clearance_m: float,
+    radius_m: float, out_dir: Path,
+) -> tuple[int, np.ndarray]:  # fmt: skip
+    from flight.cli import write_json
+    from flight.plan_command import invalid_json
+
+    try:
+        scene, report = scene_from_map(occupancy, start, goal, radius_m, name="replay")
+    except SceneError as exc:
+        write_json(invalid_json("safe-zone", exc.status, str(exc)), str(out_dir / "plan.json"))
+        print(f"outcrop replay: {exc.status.value}: {exc}", file=sys.stderr)
+        return 1, np.zeros((0, 3))
+    config = PlannerConfig(clearance_m=clearance_m)
+    outcome = plan_scene(scene, config, build_field(scene, config))
+    result = outcome.to_json()
+    result["metrics"]["unknown_policy"] = report.unknown_policy
+    result["metrics"]["unknown_boxes"] = report.n_unknown_boxes
+    write_json(result, str(out_dir / "plan.json"))
+    if not outcome.is_success:
+        print(f"outcrop replay: plan {outcome.result.status.value}: {outcome.result.reason}",
+              file=sys.stderr)  # fmt: skip
+        return 1, outcome.result.path_W
+    return 0, outcome.result.path_W
+
+
+def _picture(
+    lo: np.ndarray, hi: np.ndarray, poses: np.ndarray, path: np.ndarray, png: Path, title: str
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from planning.plot import draw_boxes
+
+    fig, axes = plt.subplots(1, 2, figsize=(13, 6))
+    views = (((0, 1), "from above (x-y)"), ((0, 2), "from the side (x-z)"))
+    for ax, ((a, b), label) in zip(axes, views, strict=True):
+        z_range = (float(lo[:, 2].min()), float(hi[:, 2].max())) if len(lo) else (0.0, 1.0)
+        draw_boxes(ax, lo, hi, (a, b), z_range)
+        ax.plot(poses[:, a], poses[:, b], "-", color="tab:blue", lw=2, label="camera")
+        if len(path):
+            ax.plot(path[:, a], path[:, b], "-", color="tab:red", lw=2, label="plan")
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        ax.set_title(f"{title}: occupied voxels {label}")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]" if b == 1 else "z [m]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)

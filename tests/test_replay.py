@@ -1,0 +1,85 @@
+"""`outcrop replay` and `outcrop plan --map` on recorded and synthetic datasets."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from flight.cli import main
+from perception.dataset_writer import DatasetWriter
+from perception.frame import sensor_model
+from perception.synthetic import NoiseConfig, SyntheticDepthCamera, look_at
+from planning.scene import scene_from_dict
+from planning.tessellate import scene_triangles
+
+PLAN_KEYS = {"status", "planner", "fallback", "path", "length_m", "min_clearance_m", "time_ms",
+             "metrics"}  # fmt: skip
+
+
+@pytest.fixture
+def wall_dataset(tmp_path):
+    """Ten synthetic RealSense frames of a wall with a pillar before it, seen while sliding."""
+    scene = scene_from_dict({
+        "bounds": {"min": [-2, -6, 0], "max": [8, 6, 5]}, "start": [0, 0, 1.5],
+        "goal": [1, 0, 1.5],
+        "obstacles": [{"type": "box", "center": [6.0, 0, 2.5], "size": [0.5, 12, 5]},
+                      {"type": "cylinder", "center": [3.0, 0.3, 2.5], "radius": 0.4,
+                       "height": 5}],
+    })  # fmt: skip
+    v, t = scene_triangles(scene)
+    cam = SyntheticDepthCamera(v, t, sensor_model("realsense-d435"), NoiseConfig(), seed=0)
+    root = tmp_path / "wall"
+    with DatasetWriter(root, sensor_model("realsense-d435")) as writer:
+        for i, y in enumerate(np.linspace(-1.0, 1.0, 10)):
+            writer.write(cam.render(look_at([0, y, 1.5], [6, y, 1.5]), timestamp_s=0.1 * i))
+    return root
+
+
+def test_replay_writes_map_obstacles_timings_picture_and_plan(wall_dataset, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = ["replay", str(wall_dataset), "--out", str(out), "--goal", "4.5,-2.0,1.5",
+            "--resolution-m", "0.1"]  # fmt: skip
+    assert main(args) == 0, capsys.readouterr().err
+    for name in ("map.bt", "obstacles.json", "timings.json", "map.png", "plan.json"):
+        assert (out / name).exists(), name
+    obstacles = json.loads((out / "obstacles.json").read_text())
+    lo = np.array([b["lo"] for b in obstacles["boxes"]])
+    assert obstacles["n_boxes"] == len(lo) > 0
+    assert lo[:, 0].min() >= 2.5 - 0.1  # the pillar's front face at x = 2.6 m and the wall
+    timings = json.loads((out / "timings.json").read_text())
+    assert timings["frames_used"] == 10 and timings["skipped"] == {}
+    plan = json.loads((out / "plan.json").read_text())
+    assert set(plan) == PLAN_KEYS and plan["status"] == "EXACT"
+    assert "replayed 10 frames" in capsys.readouterr().out
+    # the saved map plans again through `outcrop plan --map`
+    args = ["plan", "--map", str(out / "map.bt"), "--start", "0,0,1.5", "--goal", "4.5,-2.0,1.5",
+            "--unknown", "free", "--json", str(tmp_path / "p.json")]  # fmt: skip
+    assert main(args) == 0
+    again = json.loads((tmp_path / "p.json").read_text())
+    assert again["status"] == "EXACT" and again["metrics"]["unknown_policy"] == "free"
+    assert again["min_clearance_m"] >= 0.45
+
+
+def test_replay_and_plan_map_refuse_bad_input_in_one_line(tmp_path, capsys):
+    assert main(["replay", str(tmp_path / "nowhere"), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "does not exist" in err
+    out = tmp_path / "p.json"
+    assert main(["plan", "--map", str(tmp_path / "no.bt"), "--start", "0,0,1", "--goal",
+                 "1,0,1", "--json", str(out)]) == 1  # fmt: skip
+    assert json.loads(out.read_text())["status"] == "INVALID_SCENE"
+    assert main(["plan", "--map", str(tmp_path / "no.bt"), "--json", str(out)]) == 1
+    assert "--start" in json.loads(out.read_text())["metrics"]["reason"]
+    assert main(["plan", "--json", str(out)]) == 2
+    capsys.readouterr()
+
+
+def test_the_real_kitchen_sequence_replays_into_one_map(shared_data, tmp_path, capsys):
+    out = tmp_path / "kitchen"
+    assert main(["replay", str(shared_data / "kitchen_7scenes"), "--out", str(out)]) == 0
+    timings = json.loads((out / "timings.json").read_text())
+    assert timings["frames_used"] == 50
+    assert timings["occupied_boxes"] > 100
+    capsys.readouterr()
