@@ -1,4 +1,9 @@
-"""Points in world ENU -> OctoMap occupancy -> obstacle boxes for the planning field.
+"""Points in world ENU → OctoMap occupancy → obstacle boxes for the planning field.
 
-Not built yet: see the perception and mapping issue.
+Modules: ``occupancy`` (the OctoMap adapter with its fast insertion path; the only module
+importing ``octomap``), ``raycast`` / ``voxel_index`` / ``octree_stream`` (its numba
+kernels), ``occupancy_types`` (its config and report types), ``boxes`` (voxels → merged
+boxes, per block), ``extract`` (map → obstacle boxes, incremental, unknown-space policy),
+``occupancy_bench`` (fusion timings).  Import the modules themselves: importing this
+package loads neither octomap nor numba.
 """
