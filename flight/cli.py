@@ -121,6 +121,17 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="clearance beyond the vehicle radius [m]",
     )
+    bm = bench_sub.add_parser(
+        "mapping",
+        help="OctoMap fusion speed and accuracy per sensor model",
+        description="Milliseconds per frame of the fast and the plain OctoMap insertion for "
+        "every sensor model at 0.05 / 0.1 / 0.2 m, occupied-voxel accuracy after a synthetic "
+        "fly-by of bundled scenes, and the real kitchen replay; a table with the targets and "
+        "mapping.json.",
+    )
+    bm.add_argument("--frames", type=int, default=20, help="frames per camera sequence")
+    bm.add_argument("--out", default="out/bench", metavar="DIR", help="output folder")
+    bm.add_argument("--quick", action="store_true", help="a few frames, one resolution")
     return parser
 
 
@@ -139,6 +150,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 Path(args.dataset), Path(args.out), goal, args.resolution_m, args.clearance_m,
                 args.radius_m,
             )  # fmt: skip
+        if args.bench == "mapping":
+            from flight.bench_mapping import run_mapping_bench
+
+            return run_mapping_bench(Path(args.out), args.frames, args.quick)
         from planning.benchmark import run_planner_bench
 
         return run_planner_bench(args.seeds, Path(args.out), args.families, args.clearance_m)

@@ -31,7 +31,11 @@ Frame = tuple[Float64Array, Float64Array]  # (points_W (N, 3), origin_W (3,)), m
 
 
 def backproject(
-    depth_m: npt.ArrayLike, fx: float, fy: float, cx: float, cy: float,
+    depth_m: npt.ArrayLike,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
     cam2world: npt.ArrayLike,
 ) -> Float64Array:
     """Points of a pinhole depth image in the world frame.
@@ -69,9 +73,17 @@ def _camera_pose(position_W: Float64Array, yaw_rad: float) -> Float64Array:
 
 
 def render_room_depth(
-    width: int, height: int, fx: float, fy: float, cx: float, cy: float,
-    cam2world: Float64Array, rng: np.random.Generator, *,
-    noise_m: float = 0.005, hole_fraction: float = 0.05,
+    width: int,
+    height: int,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    cam2world: Float64Array,
+    rng: np.random.Generator,
+    *,
+    noise_m: float = 0.005,
+    hole_fraction: float = 0.05,
 ) -> Float64Array:
     """Depth image [m] of a synthetic room, shape (H, W); 0 marks a hole.
 
@@ -102,7 +114,11 @@ def render_room_depth(
 
 
 def room_sequence(
-    n_frames: int, width: int = 640, height: int = 480, *, fov_x_deg: float | None = None,
+    n_frames: int,
+    width: int = 640,
+    height: int = 480,
+    *,
+    fov_x_deg: float | None = None,
     seed: int = 0,
 ) -> list[Frame]:
     """Frames of a camera sweeping the synthetic room (see ``render_room_depth``).
@@ -140,11 +156,16 @@ def kitchen_sequence(root: Path, n_frames: int | None = None) -> list[Frame]:
 
     sensor = json.loads((root / "sensor.json").read_text())
     units = float(sensor.get("depth_units_per_m", 1000))
-    names = [ln.split()[1] for ln in (root / "depth.txt").read_text().splitlines()
-             if ln.strip() and not ln.startswith("#")]
-    poses = [np.array(ln.split()[1:], dtype=np.float64)
-             for ln in (root / "groundtruth.txt").read_text().splitlines()
-             if ln.strip() and not ln.startswith("#")]
+    names = [
+        ln.split()[1]
+        for ln in (root / "depth.txt").read_text().splitlines()
+        if ln.strip() and not ln.startswith("#")
+    ]
+    poses = [
+        np.array(ln.split()[1:], dtype=np.float64)
+        for ln in (root / "groundtruth.txt").read_text().splitlines()
+        if ln.strip() and not ln.startswith("#")
+    ]
     frames: list[Frame] = []
     for name, pose in list(zip(names, poses, strict=False))[:n_frames]:
         raw = cv2.imread(str(root / name), cv2.IMREAD_UNCHANGED)
@@ -153,19 +174,27 @@ def kitchen_sequence(root: Path, n_frames: int | None = None) -> list[Frame]:
         t = np.eye(4)
         t[:3, :3] = _quat_to_matrix(pose[3:7])
         t[:3, 3] = pose[:3]
-        pts = backproject(raw.astype(np.float64) / units, sensor["fx"], sensor["fy"],
-                          sensor["cx"], sensor["cy"], t)
+        pts = backproject(
+            raw.astype(np.float64) / units,
+            sensor["fx"],
+            sensor["fy"],
+            sensor["cx"],
+            sensor["cy"],
+            t,
+        )
         frames.append((pts, t[:3, 3].copy()))
     return frames
 
 
 def _quat_to_matrix(q_xyzw: Float64Array) -> Float64Array:
     x, y, z, w = q_xyzw / np.linalg.norm(q_xyzw)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 # ------------------------------------------------------------------ timing
@@ -173,11 +202,14 @@ def _quat_to_matrix(q_xyzw: Float64Array) -> Float64Array:
 
 def _stats_ms(times_s: Sequence[float]) -> dict[str, float]:
     a = np.asarray(times_s) * 1e3
-    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)),
-            "min": float(a.min())}
+    return {
+        "median": float(np.median(a)),
+        "p95": float(np.percentile(a, 95)),
+        "min": float(a.min()),
+    }
 
 
-def _warm_up(config: MappingConfig) -> None:
+def warm_up(config: MappingConfig) -> None:
     """Run every numba kernel once so that compilation is not timed."""
     m = OccupancyMap(config)
     pts = np.array([[1.0, 0.0, 0.0], [1.0, 0.2, 0.1]])
@@ -186,8 +218,9 @@ def _warm_up(config: MappingConfig) -> None:
     m.occupied_keys()
 
 
-def _run_pair(
-    frames: Sequence[Frame], config: MappingConfig,
+def run_pair(
+    frames: Sequence[Frame],
+    config: MappingConfig,
     fast: Callable[[OccupancyMap, Frame], object],
     plain: Callable[[OccupancyMap, Frame], object],
 ) -> dict[str, object]:
@@ -212,7 +245,8 @@ def _run_pair(
         "resolution_m": config.resolution_m,
         "n_frames": len(frames),
         "points_per_frame": int(np.median([f[0].shape[0] for f in frames])),
-        "fast_ms": fa, "plain_ms": fb,
+        "fast_ms": fa,
+        "plain_ms": fb,
         "fast_final_sync_ms": sync_s * 1e3,
         "fast_ms_amortised_with_sync": amortised,
         "speedup_median": fb["median"] / fa["median"],
@@ -223,11 +257,11 @@ def _run_pair(
     }
 
 
-def _fast(m: OccupancyMap, fr: Frame) -> object:
+def insert_fast(m: OccupancyMap, fr: Frame) -> object:
     return m.insert_points(fr[0], fr[1])
 
 
-def _plain(m: OccupancyMap, fr: Frame) -> object:
+def insert_plain(m: OccupancyMap, fr: Frame) -> object:
     return m.insert_points_plain(fr[0], fr[1])
 
 
@@ -269,8 +303,8 @@ def bench_fusion(
         rows = []
         for res in resolutions:
             cfg = MappingConfig(resolution_m=res, max_range_m=max_range_m)
-            _warm_up(cfg)
-            rows.append(_run_pair(frames, cfg, _fast, _plain))
+            warm_up(cfg)
+            rows.append(run_pair(frames, cfg, insert_fast, insert_plain))
         out[name] = rows
     out["machine_after"] = {"load_avg_1min": os.getloadavg()[0]}
     return out
@@ -290,24 +324,32 @@ def bench_ideas(
     """
     frames = room_sequence(n_frames, 640, 480, seed=seed)
     cfg = MappingConfig(resolution_m=resolution_m, max_range_m=max_range_m)
-    _warm_up(cfg)
+    warm_up(cfg)
     variants: dict[str, tuple[MappingConfig, Callable[[OccupancyMap, Frame], object]]] = {
         "plain_lazy": (cfg, lambda m, f: m.insert_points_plain(f[0], f[1], lazy_eval=True)),
-        "plain_discretize": (cfg, lambda m, f: m.insert_points_plain(f[0], f[1],
-                                                                     discretize=True)),
-        "dedup_plain_lazy": (cfg, lambda m, f: m.insert_points_plain(
-            f[0], f[1], lazy_eval=True, dedup_endpoints=True)),
-        "fast": (cfg, _fast),
-        "fast_sync_every_scan": (replace(cfg, sync_octree_every_scan=True), _fast),
-        "fast_ray_to_centre": (replace(cfg, ray_to_voxel_centre=True), _fast),
+        "plain_discretize": (cfg, lambda m, f: m.insert_points_plain(f[0], f[1], discretize=True)),
+        "dedup_plain_lazy": (
+            cfg,
+            lambda m, f: m.insert_points_plain(f[0], f[1], lazy_eval=True, dedup_endpoints=True),
+        ),
+        "fast": (cfg, insert_fast),
+        "fast_sync_every_scan": (replace(cfg, sync_octree_every_scan=True), insert_fast),
+        "fast_ray_to_centre": (replace(cfg, ray_to_voxel_centre=True), insert_fast),
     }
-    out: dict[str, object] = {"resolution_m": resolution_m, "n_frames": n_frames,
-                              "load_avg_1min": os.getloadavg()[0]}
+    out: dict[str, object] = {
+        "resolution_m": resolution_m,
+        "n_frames": n_frames,
+        "load_avg_1min": os.getloadavg()[0],
+    }
     for name, (c, fn) in variants.items():
-        r = _run_pair(frames, c, fn, _plain)
-        out[name] = {"ms": r["fast_ms"], "plain_ms": r["plain_ms"],
-                     "ms_amortised_with_sync": r["fast_ms_amortised_with_sync"],
-                     "speedup_median": r["speedup_median"], "iou_vs_plain": r["iou_occupied"]}
+        r = run_pair(frames, c, fn, insert_plain)
+        out[name] = {
+            "ms": r["fast_ms"],
+            "plain_ms": r["plain_ms"],
+            "ms_amortised_with_sync": r["fast_ms_amortised_with_sync"],
+            "speedup_median": r["speedup_median"],
+            "iou_vs_plain": r["iou_occupied"],
+        }
     out["fast_stages_ms"] = _fast_stages(frames, cfg)
     out["update_call_us_per_voxel"] = _update_call_costs(cfg)
     return out
@@ -323,8 +365,19 @@ def _fast_stages(frames: Sequence[Frame], cfg: MappingConfig) -> dict[str, dict[
         t1 = time.perf_counter()
         ix = m._index
         ix.keys, ix.vals, ix.tvals, ix.count, _, _, _, _, n_dirty = vi.apply_scan(
-            ix.keys, ix.vals, ix.tvals, ix.count, ix.level_mask, occ, free,
-            m._hit, m._miss, m._cmin, m._cmax, m._thr)
+            ix.keys,
+            ix.vals,
+            ix.tvals,
+            ix.count,
+            ix.level_mask,
+            occ,
+            free,
+            m._hit,
+            m._miss,
+            m._cmin,
+            m._cmax,
+            m._thr,
+        )
         ix.n_dirty += int(n_dirty)
         t2 = time.perf_counter()
         m.sync_octree()
@@ -354,6 +407,7 @@ def _update_call_costs(cfg: MappingConfig, n: int = 20000, seed: int = 0) -> dic
             tree.updateNode(c, False, True)
 
     timed("updateNode_loop", loop)
+
     def list_gc_paused(tree: Any) -> None:
         gc.disable()
         try:

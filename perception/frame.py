@@ -197,4 +197,13 @@ class DepthFrame:
     def points_W(self, min_range_m: float = 0.0, max_range_m: float = math.inf) -> NDArray:
         """Back-projected readings in the world frame (ENU), shape (N, 3) float64 [m]."""
         pts = self.points_C(min_range_m, max_range_m)
-        return pts @ self.cam2world[:3, :3].T + self.cam2world[:3, 3]
+        rot, t = self.cam2world[:3, :3], self.cam2world[:3, 3]
+        # column by column, not pts @ rot.T: a BLAS matrix product of (N, 3) by (3, 3) spawns
+        # threads that fight over the cores and costs 10-20 x more on a busy machine
+        out = np.empty_like(pts)
+        for row in range(3):
+            out[:, row] = (
+                pts[:, 0] * rot[row, 0] + pts[:, 1] * rot[row, 1] + pts[:, 2] * rot[row, 2]
+            )
+            out[:, row] += t[row]
+        return out
