@@ -13,6 +13,7 @@ import functools
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -67,6 +68,16 @@ def _rays(intr: Intrinsics) -> NDArray[np.float64]:
     rays = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones(u.shape)], axis=-1)
     rays.setflags(write=False)
     return rays
+
+
+@functools.lru_cache(maxsize=16)
+def _ray_slopes(intr: Intrinsics) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """x/z and y/z of every pixel's ray, flattened row-major, contiguous (read-only)."""
+    rays = _rays(intr)
+    rx, ry = np.ascontiguousarray(rays[..., 0].ravel()), np.ascontiguousarray(rays[..., 1].ravel())
+    rx.setflags(write=False)
+    ry.setflags(write=False)
+    return rx, ry
 
 
 @dataclass(frozen=True)
@@ -191,19 +202,40 @@ class DepthFrame:
 
     def points_C(self, min_range_m: float = 0.0, max_range_m: float = math.inf) -> NDArray:
         """Back-projected readings in the camera frame, shape (N, 3) float64 [m]."""
-        mask = self.valid_mask(min_range_m, max_range_m)
-        return self.intrinsics.rays_C()[mask] * self.depth_m[mask][:, None].astype(np.float64)
+        return self._back_project(np.eye(3), np.zeros(3), min_range_m, max_range_m)
 
     def points_W(self, min_range_m: float = 0.0, max_range_m: float = math.inf) -> NDArray:
         """Back-projected readings in the world frame (ENU), shape (N, 3) float64 [m]."""
-        pts = self.points_C(min_range_m, max_range_m)
-        rot, t = self.cam2world[:3, :3], self.cam2world[:3, 3]
-        # column by column, not pts @ rot.T: a BLAS matrix product of (N, 3) by (3, 3) spawns
-        # threads that fight over the cores and costs 10-20 x more on a busy machine
-        out = np.empty_like(pts)
+        return self._back_project(
+            self.cam2world[:3, :3], self.cam2world[:3, 3], min_range_m, max_range_m
+        )
+
+    def _back_project(
+        self, rot: NDArray, t: NDArray, min_range_m: float, max_range_m: float
+    ) -> NDArray:
+        """rot · (depth · ray) + t for every valid pixel (compiled: one pass, no temporaries,
+        and no BLAS threads fighting over the cores)."""
+        rx, ry = _ray_slopes(self.intrinsics)
+        depth = np.ascontiguousarray(self.depth_m).ravel()
+        out = np.empty((depth.shape[0], 3))
+        n = _back_project_kernel(
+            depth, rx, ry, np.ascontiguousarray(rot, dtype=np.float64),
+            np.ascontiguousarray(t, dtype=np.float64), float(min_range_m), float(max_range_m),
+            out,
+        )  # fmt: skip
+        return out[:n]
+
+
+@numba.njit(cache=True)
+def _back_project_kernel(depth, rx, ry, rot, t, min_range, max_range, out):  # pragma: no cover
+    n = 0
+    for i in range(depth.shape[0]):
+        z = np.float64(depth[i])
+        if not (math.isfinite(z) and z > 0.0 and min_range <= z <= max_range):
+            continue
+        x = rx[i] * z
+        y = ry[i] * z
         for row in range(3):
-            out[:, row] = (
-                pts[:, 0] * rot[row, 0] + pts[:, 1] * rot[row, 1] + pts[:, 2] * rot[row, 2]
-            )
-            out[:, row] += t[row]
-        return out
+            out[n, row] = x * rot[row, 0] + y * rot[row, 1] + z * rot[row, 2] + t[row]
+        n += 1
+    return n

@@ -3,8 +3,9 @@
 For each family and seed the scene is generated (``planning.scenarios``), its field built
 once, and every planner runs on it.  Success is EXACT and collision-free against the true
 geometry.  The length ratio compares a path with the shortest successful path any planner
-found on the same scene.  Prints a table, writes ``planners.json`` and one picture per
-family (seed 0, every planner's path).
+found on the same scene.  Planning time is the best of three identical seeded runs (one
+run when it takes over 100 ms), the same rule for every planner.  Prints a table, writes
+``planners.json`` and one picture per family (seed 0, every planner's path).
 """
 
 from __future__ import annotations
@@ -88,8 +89,10 @@ def run_planner_bench(
             paths = []
             for label in BENCH_PLANNERS:
                 bar.set_postfix_str(f"{family} {seed} {label}")
-                outcome = plan_scene(scene, planner_config(label, family, seed, clearance_m), fld)
+                config = planner_config(label, family, seed, clearance_m)
+                outcome = plan_scene(scene, config, fld)
                 r, m = outcome.result, outcome.metrics
+                time_ms = best_time_ms(scene, config, fld, r.time_ms)
                 runs.append(
                     {
                         "family": family,
@@ -101,7 +104,7 @@ def run_planner_bench(
                         "fallback": r.fallback,
                         "length_m": m.length_m,
                         "min_clearance_m": m.min_clearance_m,
-                        "time_ms": r.time_ms,
+                        "time_ms": time_ms,
                         "max_turn_deg": m.max_turn_deg,
                         "turns_over_30deg": m.turns_over_30deg,
                         "oscillation_regions": m.oscillation_regions,
@@ -129,6 +132,20 @@ def run_planner_bench(
     print(format_report(report))
     print(f"wrote {out_dir / 'planners.json'} and {len(fams)} plots in {out_dir}")
     return 0
+
+
+def best_time_ms(
+    scene: Scene, config: PlannerConfig, fld: SigmoidField, first_ms: float,
+    repeats: int = 3, long_ms: float = 100.0,
+) -> float:  # fmt: skip
+    """Planning time as the best of ``repeats`` identical (seeded) runs, the way micro-
+    benchmarks discount a busy machine; a run longer than ``long_ms`` is not repeated."""
+    best = first_ms
+    for _ in range(repeats - 1):
+        if best > long_ms:
+            break
+        best = min(best, plan_scene(scene, config, fld).result.time_ms)
+    return best
 
 
 def _json_default(o: object) -> object:

@@ -83,3 +83,37 @@ def test_the_real_kitchen_sequence_replays_into_one_map(shared_data, tmp_path, c
     assert timings["frames_used"] == 50
     assert timings["occupied_boxes"] > 100
     capsys.readouterr()
+
+
+def test_the_kitchen_surfaces_stay_thin_when_fused_from_many_frames(shared_data):
+    """Fused from 50 poses, a surface stays one surface: along each viewing ray, within
+    ±0.3 m of the hit, the map has about as many occupied voxels as a surface one voxel thick
+    crossed at an angle (median 3).  Shifting every other pose by 15 cm smears the surfaces
+    (median 5, p90 8 measured) and fails this test."""
+    from dataclasses import replace
+
+    from mapping.occupancy import MappingConfig, Occupancy, OccupancyMap, coords_to_keys
+    from perception.dataset import DepthDataset
+    from perception.filters import DepthFilterConfig, filter_depth
+
+    res = 0.05
+    occ = OccupancyMap(MappingConfig(resolution_m=res, max_range_m=5.0))
+    filters = DepthFilterConfig(max_range_m=5.0)
+    frames = []
+    for frame in DepthDataset.open(shared_data / "kitchen_7scenes"):
+        frame = replace(frame, depth_m=filter_depth(frame.depth_m, filters))
+        occ.insert_points(frame.points_W(), frame.origin_W)
+        frames.append(frame)
+    steps = np.arange(-0.3, 0.3001, 0.02)
+    counts = []
+    for frame in frames[::10]:
+        pts = frame.points_W()[::200]
+        rays = pts - frame.origin_W
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        samples = (pts[:, None, :] + steps[None, :, None] * rays[:, None, :]).reshape(-1, 3)
+        occupied = (occ.query(samples) == int(Occupancy.OCCUPIED)).reshape(len(pts), -1)
+        keys = coords_to_keys(samples, res).reshape(len(pts), len(steps), 3)
+        counts += [len({tuple(k) for k in keys[j][occupied[j]]}) for j in range(len(pts))]
+    assert len(frames) == 50 and len(counts) > 1000
+    assert np.median(counts) <= 3
+    assert np.percentile(counts, 90) <= 5
