@@ -117,3 +117,18 @@ def test_the_kitchen_surfaces_stay_thin_when_fused_from_many_frames(shared_data)
     assert len(frames) == 50 and len(counts) > 1000
     assert np.median(counts) <= 3
     assert np.percentile(counts, 90) <= 5
+
+
+def test_the_real_freiburg_octomap_is_plannable(shared_data, tmp_path, capsys):
+    """fr_078_tidyup.bt (laser-built, 0.05 m): its 234k occupied voxels merge into boxes
+    that the default planner plans through, with clearance measured against them."""
+    out = tmp_path / "fr.json"
+    args = ["plan", "--map", str(shared_data / "octomaps" / "fr_078_tidyup.bt"),
+            "--start=-2.62,-2.82,1.5", "--goal=-0.93,-2.12,1.48", "--unknown", "free",
+            "--json", str(out)]  # fmt: skip
+    assert main(args) == 0, capsys.readouterr().err
+    result = json.loads(out.read_text())
+    assert result["status"] == "EXACT"
+    assert result["metrics"]["map_resolution_m"] == 0.05
+    assert result["metrics"]["occupied_boxes"] > 10000
+    assert result["min_clearance_m"] >= 0.45
