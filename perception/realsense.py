@@ -128,7 +128,10 @@ class RSBagSource:
     quat_norm_tol : see :func:`perception.poses.read_groundtruth`
 
     Iterating opens the bag, yields its frames and closes it.  ``n_skipped_no_pose``
-    counts the frames of the last iteration dropped for want of a pose.
+    counts the frames of the last iteration dropped for want of a pose, and
+    ``n_skipped_time`` those whose timestamp went backwards: Open3D reports the playback
+    position when its reader thread took the frame, which jitters by about a frame period
+    and can jump back to 0 at the end of the bag, so such a frame would get a wrong pose.
     """
 
     def __init__(
@@ -156,9 +159,12 @@ class RSBagSource:
             except OSError as exc:
                 raise RealSenseError(f"{gt}: cannot read groundtruth ({exc.strerror})") from None
         self.n_skipped_no_pose = 0
+        self.n_skipped_time = 0
 
     def __iter__(self) -> Iterator[DepthFrame]:
         self.n_skipped_no_pose = 0
+        self.n_skipped_time = 0
+        last_t_s = -math.inf
         reader = o3d.t.io.RSBagReader()
         with _quiet():
             try:
@@ -176,6 +182,10 @@ class RSBagSource:
                 if rgbd.depth.is_empty():  # returned once at the end of the stream
                     break
                 t_s = reader.get_timestamp() * 1e-6
+                if t_s < last_t_s:
+                    self.n_skipped_time += 1
+                    continue
+                last_t_s = t_s
                 pose: NDArray[np.float64] | None = None
                 if self.poses is not None:
                     match = self.poses.lookup(t_s, self.pose_tolerance_s)

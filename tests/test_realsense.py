@@ -1,8 +1,8 @@
 """perception.realsense: what can be tested without a camera or a recorded .bag.
 
-Untested here (no hardware, no .bag file, none can be written without a camera): reading
-frames out of a real bag (RSBagSource iteration past ``open``), pose association on bag
-timestamps, and everything of RealSenseCamera after device discovery.
+A real ``.bag`` is recorded from librealsense's software device (pyrealsense2, ``dev``
+extra; the tests using it skip without it) to test RSBagSource end to end.  Untested:
+everything of RealSenseCamera after device discovery (needs a camera).
 """
 
 from __future__ import annotations
@@ -111,3 +111,152 @@ def test_no_camera_is_a_one_line_error() -> None:
         pytest.skip("a RealSense camera is connected")
     with pytest.raises(RealSenseError, match=r"^no RealSense camera connected$"):
         RealSenseCamera()
+
+
+# --- A real .bag, recorded from librealsense's software device (no camera needed) ---------
+#
+# pyrealsense2 >= 2.58 records ROS2 ``.db3`` only ("Output file must have .db3 extension"),
+# which Open3D's RSBagReader (librealsense 2.5x inside) cannot play: the ``dev`` extra pins
+# pyrealsense2 < 2.58.  The recorder never writes the first frame it is given (seen with
+# 2.57.7), so a lead-in frame is injected first.  RSBagReader needs a colour stream as well
+# as depth (it aligns depth to colour and reads the intrinsics from colour), with the
+# same frame rate.
+
+BAG_W, BAG_H, BAG_FPS, BAG_FRAMES = 64, 48, 10, 5
+DEPTH_K = (60.0, 61.0, 31.5, 23.5)  # fx, fy, cx, cy of the depth stream
+COLOUR_K = (70.0, 71.0, 32.0, 24.0)  # ... of the colour stream: the ones RSBagReader reports
+
+
+def bag_depth_mm(k: int) -> int:
+    """Frame k of the bag sees a fronto-parallel plane at 2 m + k mm (a camera backing away)."""
+    return 2000 + k
+
+
+def write_software_bag(path: Path) -> None:
+    """Record BAG_FRAMES depth (z16, 1 mm units) + colour (rgb8) frames through a virtual
+    RealSense (``rs.software_device``) into a ROS1 ``.bag``; skips when it cannot."""
+    import time
+
+    try:
+        import pyrealsense2 as rs
+    except ImportError as exc:
+        pytest.skip(f"pyrealsense2 (dev extra) is not importable: {exc}")
+
+    def stream(kind: Any, uid: int, fmt: Any, bpp: int, k: tuple[float, ...]) -> Any:
+        intr = rs.intrinsics()
+        intr.width, intr.height = BAG_W, BAG_H
+        intr.fx, intr.fy, intr.ppx, intr.ppy = k
+        intr.model, intr.coeffs = rs.distortion.none, [0.0] * 5
+        vs = rs.video_stream()
+        vs.type, vs.index, vs.uid, vs.fmt, vs.bpp = kind, 0, uid, fmt, bpp
+        vs.width, vs.height, vs.fps, vs.intrinsics = BAG_W, BAG_H, BAG_FPS, intr
+        return vs
+
+    dev = rs.software_device()
+    dev.register_info(rs.camera_info.name, "outcrop software camera")
+    dev.register_info(rs.camera_info.serial_number, "0123456789")
+    depth_sensor, colour_sensor = dev.add_sensor("Depth"), dev.add_sensor("Color")
+    depth_profile = depth_sensor.add_video_stream(
+        stream(rs.stream.depth, 0, rs.format.z16, 2, DEPTH_K)
+    )
+    colour_profile = colour_sensor.add_video_stream(
+        stream(rs.stream.color, 1, rs.format.rgb8, 3, COLOUR_K)
+    )
+    depth_sensor.add_read_only_option(rs.option.depth_units, 0.001)
+    identity = rs.extrinsics()
+    identity.rotation, identity.translation = [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0], [0.0] * 3
+    depth_profile.register_extrinsics_to(colour_profile, identity)
+    dev.create_matcher(rs.matchers.dlr_c)
+    try:
+        recorder = rs.recorder(str(path), dev)
+    except RuntimeError as exc:
+        pytest.skip(f"pyrealsense2 {rs.__version__} cannot record a ROS1 .bag: {exc}")
+    depth_sensor.open(depth_profile)
+    colour_sensor.open(colour_profile)
+    depth_sensor.start(lambda f: None)
+    colour_sensor.start(lambda f: None)
+    colour = np.full((BAG_H, BAG_W, 3), 128, np.uint8)
+    start = time.monotonic()
+    for k in range(-1, BAG_FRAMES):  # k = -1: the lead-in frame, not recorded
+        t_s = (k + 1) / BAG_FPS
+        time.sleep(max(0.0, start + t_s - time.monotonic()))  # the bag's clock is arrival
+        for sensor, profile, pixels, bpp in (
+            (depth_sensor, depth_profile, np.full((BAG_H, BAG_W), bag_depth_mm(k), np.uint16), 2),
+            (colour_sensor, colour_profile, colour, 3),
+        ):
+            f = rs.software_video_frame()
+            f.pixels, f.bpp, f.stride = pixels, bpp, BAG_W * bpp
+            f.timestamp, f.domain = t_s * 1e3, rs.timestamp_domain.hardware_clock
+            f.frame_number, f.profile = k + 2, profile.as_video_stream_profile()
+            if bpp == 2:
+                f.depth_units = 0.001
+            sensor.on_video_frame(f)
+    for sensor in (depth_sensor, colour_sensor):
+        sensor.stop()
+        sensor.close()
+    del recorder  # closes and finalises the bag
+
+
+@pytest.fixture(scope="module")
+def software_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    bag = tmp_path_factory.mktemp("rsbag") / "software.bag"
+    write_software_bag(bag)
+    return bag
+
+
+@pytest.fixture
+def bag_copy(software_bag: Path, tmp_path: Path) -> Path:
+    """The recorded bag alone in a fresh folder (room for a groundtruth.txt beside it)."""
+    bag = tmp_path / "flight.bag"
+    bag.write_bytes(software_bag.read_bytes())
+    return bag
+
+
+def test_software_bag_frames(software_bag: Path) -> None:
+    source = RSBagSource(software_bag)
+    assert source.poses is None  # no groundtruth.txt beside it
+    frames = list(source)
+    # Open3D starts playback before seeking to 0, and now and then (~5 % of runs) loses the
+    # first frame in that race: allow that one, and only that one.
+    first = round(float(frames[0].depth_m[BAG_H // 2, BAG_W // 2]) * 1000) - bag_depth_mm(0)
+    assert first in (0, 1) and len(frames) == BAG_FRAMES - first
+    assert source.n_skipped_no_pose == 0
+    fx, fy, cx, cy = COLOUR_K  # depth is aligned to colour: the colour intrinsics
+    for k, frame in enumerate(frames, start=first):
+        i = frame.intrinsics
+        assert (i.width, i.height, i.fx, i.fy, i.cx, i.cy) == (BAG_W, BAG_H, fx, fy, cx, cy)
+        assert frame.sensor == "outcrop software camera"
+        assert frame.depth_m.dtype == np.float32 and frame.depth_m.shape == (BAG_H, BAG_W)
+        np.testing.assert_array_equal(frame.cam2world, np.eye(4))
+        # Reprojecting a fronto-parallel plane keeps z; the colour camera's wider footprint
+        # (larger fx) leaves only an empty (0) border.
+        valid = frame.depth_m[frame.depth_m > 0]
+        assert valid.size > 0.8 * BAG_W * BAG_H and frame.depth_m[BAG_H // 2, BAG_W // 2] > 0
+        np.testing.assert_allclose(valid, bag_depth_mm(k) / 1000, rtol=1e-6)
+    stamps = [f.timestamp_s for f in frames]
+    # Open3D's playback position when the frame was read: non-decreasing, within the bag's
+    # duration (BAG_FRAMES frames at BAG_FPS), but not the frame's own time (it can run ahead).
+    assert stamps == sorted(stamps) and 0 <= stamps[0] and stamps[-1] > 0
+    assert stamps[-1] <= (BAG_FRAMES + 2) / BAG_FPS
+
+
+def test_software_bag_poses_from_groundtruth_beside_it(bag_copy: Path) -> None:
+    # Pose at t [s] is a translation x = t: a frame's pose says which time it was matched at.
+    lines = [f"{t / 1000:.3f} {t / 1000:.3f} 0 0 0 0 0 1" for t in range(0, 1001)]
+    (bag_copy.parent / "groundtruth.txt").write_text("\n".join(lines) + "\n")
+    source = RSBagSource(bag_copy, pose_tolerance_s=0.001)
+    assert source.poses is not None and len(source.poses) == 1001
+    frames = list(source)
+    assert len(frames) in (BAG_FRAMES - 1, BAG_FRAMES)  # see test_software_bag_frames
+    assert source.n_skipped_no_pose == 0
+    for frame in frames:
+        assert abs(frame.cam2world[0, 3] - frame.timestamp_s) <= 0.0005
+        np.testing.assert_array_equal(frame.cam2world[:3, :3], np.eye(3))
+        np.testing.assert_array_equal(frame.origin_W[1:], [0.0, 0.0])
+
+
+def test_software_bag_frames_without_pose_are_skipped(bag_copy: Path) -> None:
+    gt = bag_copy.parent / "late.txt"
+    gt.write_text("10.0 0 0 0 0 0 0 1\n")  # long after the bag ends
+    source = RSBagSource(bag_copy, gt)
+    assert list(source) == [] and source.n_skipped_no_pose in (BAG_FRAMES - 1, BAG_FRAMES)
