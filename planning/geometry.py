@@ -145,45 +145,14 @@ def _sd_point(
     return _nearest(x, y, z, cell, kinds, params, offsets, cands), cell
 
 
-@numba.njit(cache=True, parallel=True)
-def _cell_candidates(
-    centers: NDArray[np.float64],
-    slack: float,
-    kinds: NDArray[np.int64],
-    params: NDArray[np.float64],
-) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """CSR lists (offsets (M+1,), indices) of primitives with d_k(c) <= min_j d_j(c) + slack."""
-    m_cells = centers.shape[0]
-    n_prims = kinds.shape[0]
-    best = np.full(m_cells, np.inf)
-    counts = np.zeros(m_cells, np.int64)
-    for m in numba.prange(m_cells):
-        x, y, z = centers[m, 0], centers[m, 1], centers[m, 2]
-        for k in range(n_prims):
-            best[m] = min(best[m], _primitive_sd(kinds[k], params, k, x, y, z))
-        for k in range(n_prims):
-            if _primitive_sd(kinds[k], params, k, x, y, z) <= best[m] + slack:
-                counts[m] += 1
-    offsets = np.zeros(m_cells + 1, np.int64)
-    offsets[1:] = np.cumsum(counts)
-    cands = np.empty(offsets[-1], np.int64)
-    for m in numba.prange(m_cells):
-        x, y, z = centers[m, 0], centers[m, 1], centers[m, 2]
-        t = offsets[m]
-        for k in range(n_prims):
-            if _primitive_sd(kinds[k], params, k, x, y, z) <= best[m] + slack:
-                cands[t] = k
-                t += 1
-    return offsets, cands
-
-
 def _candidate_lists(
     centers: NDArray[np.float64],
     slack: float,
     kinds: NDArray[np.int64],
     params: NDArray[np.float64],
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """CSR candidate lists of :func:`_cell_candidates`, without testing every primitive.
+    """CSR lists (offsets (M+1,), indices) of the primitives k with
+    d_k(c) <= min_j d_j(c) + slack at each cell centre c, without testing every primitive.
 
     Each primitive k lies in a ball of radius R_k about its centre, so
     |c − centre_k| − R_k <= d_k(c) <= |c − centre_k| + R_k.  The nearest few centres give
@@ -194,8 +163,10 @@ def _candidate_lists(
     (occupancy-map voxels).
     """
     n = len(kinds)
-    if n <= 64:
-        return _cell_candidates(centers, slack, kinds, params)
+    if n <= 64:  # few primitives: every one is a pre-candidate of every cell
+        pre_offsets = np.arange(len(centers) + 1, dtype=np.int64) * n
+        pre = np.tile(np.arange(n, dtype=np.int64), len(centers))
+        return _filter_candidates(centers, slack, kinds, params, pre_offsets, pre)
     from scipy.spatial import cKDTree
 
     radii = np.linalg.norm(params[:, 3:6], axis=1)  # half sizes or radius and half height
