@@ -25,6 +25,7 @@ from perception.dataset import DatasetError, DepthDataset
 from perception.filters import DepthFilterConfig, filter_depth
 from planning.map_scene import scene_from_map
 from planning.planner import PlannerConfig, build_field, plan_scene
+from planning.plot import plot_map
 from planning.scene import SceneError
 
 
@@ -109,7 +110,7 @@ def run_replay(
     if goal is not None:
         code, path = _plan(occupancy, poses[-1], goal, clearance_m, radius_m, out_dir)
     (out_dir / "timings.json").write_text(json.dumps(timings, indent=1) + "\n")
-    _picture(boxes.lo_W, boxes.hi_W, np.array(poses), path, out_dir / "map.png", dataset.name)
+    plot_map(boxes.lo_W, boxes.hi_W, np.array(poses), path, out_dir / "map.png", dataset.name)
     print(f"replayed {len(poses)} frames in {processing_s:.2f} s ({summary.describe()}); "
           f"{len(boxes.lo_W)} obstacle boxes; wrote {out_dir}")  # fmt: skip
     return code
@@ -139,33 +140,3 @@ def _plan(
               file=sys.stderr)  # fmt: skip
         return 1, outcome.result.path_W
     return 0, outcome.result.path_W
-
-
-def _picture(
-    lo: np.ndarray, hi: np.ndarray, poses: np.ndarray, path: np.ndarray, png: Path, title: str
-) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from planning.plot import draw_boxes
-
-    fig, axes = plt.subplots(1, 2, figsize=(13, 6))
-    views = (((0, 1), "from above (x-y)"), ((0, 2), "from the side (x-z)"))
-    for ax, ((a, b), label) in zip(axes, views, strict=True):
-        z_range = (float(lo[:, 2].min()), float(hi[:, 2].max())) if len(lo) else (0.0, 1.0)
-        draw_boxes(ax, lo, hi, (a, b), z_range)
-        ax.plot(poses[:, a], poses[:, b], "-", color="tab:blue", lw=2, label="camera")
-        if len(path):
-            ax.plot(path[:, a], path[:, b], "-", color="tab:red", lw=2, label="plan")
-        ax.set_aspect("equal")
-        ax.autoscale_view()
-        ax.set_title(f"{title}: occupied voxels {label}")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]" if b == 1 else "z [m]")
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(png, dpi=100)
-    plt.close(fig)

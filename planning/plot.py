@@ -1,4 +1,4 @@
-"""Pictures of paths over obstacles, from above (x–y) and from the side (x–z).
+"""Pictures of paths over obstacles (scenes and maps), from above (x–y) and from the side.
 
 Obstacles are drawn as the boxes the planner's field is built from (they cover the true
 geometry within one voxel), shaded by height in the top view.
@@ -93,5 +93,41 @@ def plot_paths(
     top.legend(loc="upper left", fontsize=8, framealpha=0.85)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_map(
+    lo: NDArray, hi: NDArray, poses: NDArray, path: NDArray, out_png: str | Path, title: str
+) -> Path:
+    """Write a two-panel PNG of a map's obstacle boxes from above and from the side.
+
+    Parameters
+    ----------
+    lo, hi : (K, 3) box corners, metres, world
+    poses : (P, 3) camera positions, metres, world (drawn as a line)
+    path : (N, 3) planned path, metres, world (may be empty)
+    out_png : path of the PNG to write
+    title : str
+    """
+    out = Path(out_png)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 6))
+    views = (((0, 1), "from above (x-y)"), ((0, 2), "from the side (x-z)"))
+    z_range = (float(lo[:, 2].min()), float(hi[:, 2].max())) if len(lo) else (0.0, 1.0)
+    for ax, ((a, b), label) in zip(axes, views, strict=True):
+        draw_boxes(ax, lo, hi, (a, b), z_range)
+        ax.plot(poses[:, a], poses[:, b], "-", color="tab:blue", lw=2, label="camera")
+        if len(path):
+            ax.plot(path[:, a], path[:, b], "-", color="tab:red", lw=2, label="plan")
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        ax.set_title(f"{title}: occupied voxels {label}")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]" if b == 1 else "z [m]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
     plt.close(fig)
     return out
