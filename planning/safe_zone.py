@@ -54,9 +54,8 @@ class SafeZoneConfig:
         Steps after which being back within 2 α of the same place is LOCAL_MINIMUM.
     planar : bool
         2-D mode: the path stays at the start's altitude (the goal must share it).
-    release_m : float
-        Distance flown toward the goal, off the boundary, after which the held sliding side
-        is forgotten [m] (so the next obstacle gets its own choice).
+    release_steps : int
+        Free steps after which the held sliding side is forgotten.
     side_horizon : int
         Steps each candidate side is slid ahead on a fresh contact to choose between them.
     """
@@ -68,11 +67,11 @@ class SafeZoneConfig:
     progress_m: float = 0.05
     oscillation_window: int = 40
     planar: bool = False
-    release_m: float = 1.0
+    release_steps: int = 20
     side_horizon: int = 12
 
     def __post_init__(self) -> None:
-        for name in ("step_m", "max_stride_m", "progress_m", "release_m"):
+        for name in ("step_m", "max_stride_m", "progress_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"SafeZoneConfig.{name} must be finite and > 0, got {v!r}")
@@ -80,6 +79,7 @@ class SafeZoneConfig:
             "max_steps",
             "progress_window",
             "oscillation_window",
+            "release_steps",
             "side_horizon",
         ):
             if getattr(self, name) < 1:
@@ -132,7 +132,7 @@ def plan_safe_zone(
         cfg.progress_window,
         cfg.progress_m,
         cfg.oscillation_window,
-        cfg.release_m,
+        cfg.release_steps,
         cfg.side_horizon,
         field.u_safe,
         field.config.offset_m,
@@ -168,7 +168,7 @@ def _norm(x, y, z):  # pragma: no cover - compiled
 @numba.njit(cache=True)
 def _run(
     start, goal, planar, step, max_stride, max_steps, window, progress_m, osc_window,
-    release_m, horizon, u_safe, offset, goal_distance, out, prm,
+    release_steps, horizon, u_safe, offset, goal_distance, out, prm,
 ):  # fmt: skip  # pragma: no cover - compiled
     x = start.copy()
     out[0] = x
@@ -177,7 +177,7 @@ def _run(
     last_progress = 0
     held = np.zeros(3)
     has_side = False
-    free_m = 0.0
+    free_steps = 0
     in_contact = False
     for k in range(max_steps):
         tx, ty, tz = goal[0] - x[0], goal[1] - x[1], goal[2] - x[2]
@@ -208,13 +208,13 @@ def _run(
             if s <= step:
                 break
         if moved:
-            free_m += s
-            if free_m >= release_m:
+            free_steps += 1
+            if free_steps >= release_steps:
                 has_side = False
         else:
             # 2. slide along the boundary on the held side
             in_contact = True
-            free_m = 0.0
+            free_steps = 0
             if not has_side:
                 held[:] = _choose_side(x, gx, gy, gz, goal, planar, step, u_safe, horizon, prm)
                 has_side = True
