@@ -1,2 +1,8 @@
-"""Composition root: the outcrop command line (mission runner, MAVSDK link and simulated
-vehicle to come)."""
+"""Composition root: the ``outcrop`` command line and the flight side.
+
+Modules: ``cli`` (the entry point), ``plan_command`` (``outcrop plan``), ``replay``
+(``outcrop replay``), ``bench_mapping`` (``outcrop bench mapping``), ``ned`` (ENU ↔ NED,
+the only place NED exists), ``sim_dynamics`` / ``sim_vehicle`` (a simulated PX4 quadrotor
+over MAVLink on UDP loopback).  The MAVSDK link, the mission runner and ``outcrop fly`` are
+not built yet.
+"""
