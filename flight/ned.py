@@ -10,6 +10,8 @@ axis permutation ``(x, y, z)_ENU = (east, north, -down)_NED`` (an involution), a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -108,3 +110,13 @@ def yaw_ned_deg2enu_rad(yaw_ned_deg: ArrayLike) -> NDArray[np.float64]:
         Heading in world ENU, radians.
     """
     return wrap_rad(np.radians(90.0 - np.asarray(yaw_ned_deg, dtype=np.float64)))
+
+
+def roll_pitch_frd_deg2flu_rad(roll_deg: float, pitch_deg: float) -> tuple[float, float]:
+    """PX4 attitude (body FRD, degrees) → body FLU roll and pitch [rad].
+
+    FRD → FLU is a half turn about x: roll keeps its sign (right wing down is positive in
+    both), pitch flips (nose up is positive in FRD, negative about FLU's y axis, which
+    points left).
+    """
+    return math.radians(roll_deg), -math.radians(pitch_deg)

@@ -47,3 +47,11 @@ def test_bad_shape_is_rejected() -> None:
         enu2ned([1.0, 2.0])
     with pytest.raises(ValueError, match=r"got shape \(4, 2\)"):
         ned2enu(np.zeros((4, 2)))
+
+
+def test_px4_attitude_becomes_flu_roll_and_pitch():
+    from flight.ned import roll_pitch_frd_deg2flu_rad
+
+    roll, pitch = roll_pitch_frd_deg2flu_rad(10.0, 20.0)  # right wing down, nose up (FRD)
+    assert roll == pytest.approx(np.radians(10.0))  # right wing down stays positive
+    assert pitch == pytest.approx(-np.radians(20.0))  # nose up is negative about FLU's y (left)

@@ -1,0 +1,515 @@
+"""The MAVSDK vehicle link: connect, arm, take off, fly offboard in world ENU, land.
+
+This is the only module of the project that imports ``mavsdk``. Everything it hands out is
+plain Python / NumPy in world ENU (x east, y north, z up, metres; yaw counter-clockwise
+from east, radians); PX4 local NED appears only inside, converted by :mod:`flight.ned`.
+Every failure is a :class:`LinkError` carrying the name of the MAVSDK result that caused
+it (``"COMMAND_DENIED"``, ``"TIMEOUT"``, ``"CONNECTION_URL_INVALID"``, ...).
+
+The offboard set point stream: once offboard is started, MAVSDK re-sends the last set
+point at 20 Hz by itself, so PX4's offboard-loss failsafe (``COM_OF_LOSS_T``) never sees a
+dead control loop. :meth:`VehicleLink.cut_setpoint_stream` is the kill switch that stops
+that re-sending so PX4 fails safe on its own.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from flight.ned import (
+    enu2ned,
+    ned2enu,
+    roll_pitch_frd_deg2flu_rad,
+    yaw_enu_rad2ned_deg,
+    yaw_ned_deg2enu_rad,
+)
+
+__all__ = ["LinkConfig", "LinkError", "VehicleLink", "VehicleTelemetry"]
+
+T = TypeVar("T")
+
+
+class LinkError(RuntimeError):
+    """A vehicle-link operation failed.
+
+    Parameters
+    ----------
+    message : str
+        One line saying what failed and why.
+    result : str
+        Name of the MAVSDK result (or of the link's own reason, e.g. ``"TIMEOUT"``,
+        ``"NO_AUTOPILOT"``, ``"NOT_HEALTHY"``, ``"STREAM_CUT"``) that caused the failure.
+    """
+
+    def __init__(self, message: str, result: str) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """Parameters of a :class:`VehicleLink`.
+
+    Attributes
+    ----------
+    command_timeout_s : float
+        Longest wait for one MAVSDK request (arm, take-off, mode change ...), seconds.
+    poll_period_s : float
+        Period at which cached telemetry is re-read while waiting for a state, seconds.
+    altitude_tolerance_m : float
+        Take-off counts as reached within this distance of the requested height, metres.
+    mode_change_timeout_s : float
+        Longest wait for the flight-mode telemetry to show a requested mode, seconds.
+    """
+
+    command_timeout_s: float = 10.0
+    poll_period_s: float = 0.05
+    altitude_tolerance_m: float = 0.2
+    mode_change_timeout_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "command_timeout_s",
+            "poll_period_s",
+            "altitude_tolerance_m",
+            "mode_change_timeout_s",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value}")
+
+
+def _frozen_vector(values: ArrayLike) -> NDArray[np.float64]:
+    array = np.array(values, dtype=np.float64)
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True)
+class VehicleTelemetry:
+    """A snapshot of the vehicle state, in world ENU.
+
+    Values are MAVSDK's latest cached ones; before any data arrived they are NaN / False.
+
+    Attributes
+    ----------
+    position_W : ndarray, shape (3,), float64
+        Position in world ENU, metres (origin: PX4's local origin, about home).
+    velocity_W : ndarray, shape (3,), float64
+        Velocity in world ENU, m/s.
+    roll_rad : float
+        Roll of body FLU about its x axis (forward), radians, right side up = 0.
+    pitch_rad : float
+        Pitch of body FLU about its y axis (left), radians; nose down is positive.
+    yaw_enu_rad : float
+        Heading in world ENU, radians, counter-clockwise from east, in ``[-pi, pi)``.
+    flight_mode : str
+        MAVSDK flight-mode name, e.g. ``"HOLD"``, ``"OFFBOARD"``, ``"LAND"``.
+    is_armed : bool
+        True when the motors are armed.
+    is_in_air : bool
+        True when PX4 reports the vehicle in the air.
+    landed_state : str
+        ``"ON_GROUND"``, ``"TAKING_OFF"``, ``"IN_AIR"``, ``"LANDING"`` or ``"UNKNOWN"``.
+    battery_fraction : float
+        Remaining battery charge, 0..1 (NaN if unknown).
+    relative_altitude_m : float
+        Height above home, metres (from the global position).
+    """
+
+    position_W: NDArray[np.float64]
+    velocity_W: NDArray[np.float64]
+    roll_rad: float
+    pitch_rad: float
+    yaw_enu_rad: float
+    flight_mode: str
+    is_armed: bool
+    is_in_air: bool
+    landed_state: str
+    battery_fraction: float
+    relative_altitude_m: float
+
+
+def _check_vector(values: ArrayLike, name: str) -> NDArray[np.float64]:
+    array = np.asarray(values, dtype=np.float64)
+    if array.shape != (3,) or not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be 3 finite numbers, shape (3,), got {values!r}")
+    return array
+
+
+def _check_yaw(yaw_enu_rad: float) -> float:
+    if not math.isfinite(yaw_enu_rad):
+        raise ValueError(f"yaw_enu_rad must be finite, got {yaw_enu_rad!r}")
+    return float(yaw_enu_rad2ned_deg(yaw_enu_rad))
+
+
+def _result_name(error: Exception) -> str:
+    """The MAVSDK result name an exception carries (``.result`` or a trailing token)."""
+    result = getattr(error, "result", None)
+    if result is not None:
+        return str(getattr(result, "name", result))
+    text = str(error)
+    return text.rsplit(":", 1)[-1].strip() or type(error).__name__
+
+
+class VehicleLink:
+    """An asyncio link to one PX4 autopilot through MAVSDK.
+
+    Create it with :meth:`connect`; use it as an async context manager or call
+    :meth:`close`. Positions, velocities and yaw are in world ENU (see the module
+    docstring); the link converts to PX4 local NED with :mod:`flight.ned`.
+    """
+
+    def __init__(
+        self,
+        mavsdk_instance: Any,
+        system: Any,
+        connection_handle: Any,
+        url: str,
+        config: LinkConfig,
+    ) -> None:
+        """Use :meth:`connect` instead; this wraps an already discovered system."""
+        from mavsdk.asyncio.plugins.action import ActionAsync
+        from mavsdk.asyncio.plugins.offboard import OffboardAsync
+        from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+        self._mavsdk = mavsdk_instance
+        self._system = system
+        self._handle = connection_handle
+        self._url = url
+        self.config = config
+        self._action = ActionAsync(system)
+        self._telemetry = TelemetryAsync(system)
+        self._offboard: Any = OffboardAsync(system)
+        self._is_stream_cut = False
+        self._is_closed = False
+
+    # ------------------------------------------------------------------ lifecycle
+    @classmethod
+    async def connect(
+        cls, url: str, timeout_s: float, config: LinkConfig | None = None
+    ) -> VehicleLink:
+        """Connect to the first autopilot that answers on ``url``.
+
+        Parameters
+        ----------
+        url : str
+            MAVSDK connection URL, e.g. ``"udpin://0.0.0.0:14540"`` (an explicit address
+            is required: ``"udpin://:14540"`` is rejected), ``"serial:///dev/ttyACM0:57600"``.
+        timeout_s : float
+            Longest wait for an autopilot heartbeat, seconds (> 0).
+        config : LinkConfig, optional
+            Link parameters; defaults to ``LinkConfig()``.
+
+        Returns
+        -------
+        VehicleLink
+            A connected link.
+
+        Raises
+        ------
+        LinkError
+            ``result="CONNECTION_URL_INVALID"`` (or another MAVSDK connection result) if
+            the URL is refused, ``"NO_AUTOPILOT"`` if none answered within ``timeout_s``.
+        ValueError
+            If ``timeout_s`` is not finite and > 0.
+        """
+        from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkConnectionError
+
+        if not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"timeout_s must be finite and > 0, got {timeout_s}")
+        config = config or LinkConfig()
+        cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        mavsdk_instance = Mavsdk(cfg)
+        try:
+            try:
+                handle = await asyncio.wait_for(
+                    mavsdk_instance.add_any_connection(url), config.command_timeout_s
+                )
+            except MavsdkConnectionError as error:
+                result = _result_name(error)
+                hint = " (give an address, e.g. udpin://0.0.0.0:PORT)" if "://:" in url else ""
+                raise LinkError(
+                    f"MAVSDK rejected connection URL {url!r}: {result}{hint}", result
+                ) from error
+            system = await asyncio.wait_for(
+                mavsdk_instance.first_autopilot(timeout_s=timeout_s), timeout_s + 2.0
+            )
+            if system is None:
+                raise LinkError(
+                    f"no autopilot answered on {url} within {timeout_s:g} s", "NO_AUTOPILOT"
+                )
+        except BaseException as error:
+            mavsdk_instance.destroy()
+            if isinstance(error, asyncio.TimeoutError):
+                raise LinkError(
+                    f"no autopilot answered on {url} within {timeout_s:g} s", "NO_AUTOPILOT"
+                ) from error
+            raise
+        return cls(mavsdk_instance, system, handle, url, config)
+
+    async def close(self) -> None:
+        """Release MAVSDK (stops all traffic to the vehicle). Idempotent."""
+        if self._is_closed:
+            return
+        self._is_closed = True
+        self._offboard.destroy()
+        self._mavsdk.destroy()
+
+    async def __aenter__(self) -> VehicleLink:
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+    # ------------------------------------------------------------------ helpers
+    async def _request(self, what: str, awaitable: Awaitable[T]) -> T:
+        """Await one MAVSDK request; map its failure or a timeout to LinkError."""
+        from mavsdk.exceptions import MavsdkError
+
+        if self._is_closed:
+            raise LinkError(f"{what} failed: the link is closed", "CLOSED")
+        try:
+            return await asyncio.wait_for(awaitable, self.config.command_timeout_s)
+        except asyncio.TimeoutError as error:
+            raise LinkError(
+                f"{what} failed: no answer within {self.config.command_timeout_s:g} s",
+                "TIMEOUT",
+            ) from error
+        except MavsdkError as error:
+            result = _result_name(error)
+            raise LinkError(f"{what} failed: {result}", result) from error
+
+    async def _wait_until(
+        self, check: Callable[[], Awaitable[bool]], timeout_s: float, what: str
+    ) -> None:
+        if not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"timeout_s must be finite and > 0, got {timeout_s}")
+
+        async def loop() -> None:
+            while not await check():
+                await asyncio.sleep(self.config.poll_period_s)
+
+        try:
+            await asyncio.wait_for(loop(), timeout_s)
+        except asyncio.TimeoutError as error:
+            raise LinkError(
+                f"timed out after {timeout_s:g} s waiting for {what}", "TIMEOUT"
+            ) from error
+
+    async def _flight_mode_name(self) -> str:
+        return str((await self._telemetry.flight_mode()).name)
+
+    # ------------------------------------------------------------------ actions
+    async def wait_healthy(self, timeout_s: float) -> None:
+        """Wait until PX4 reports global position OK, home position OK and armable.
+
+        Raises
+        ------
+        LinkError
+            ``result="NOT_HEALTHY"`` naming the checks still failing after ``timeout_s``.
+        """
+        missing: list[str] = []
+
+        async def healthy() -> bool:
+            health = await self._telemetry.health()
+            missing[:] = [
+                label
+                for label, ok in (
+                    ("global position", health.is_global_position_ok),
+                    ("home position", health.is_home_position_ok),
+                    ("armable", health.is_armable),
+                )
+                if not ok
+            ]
+            return not missing
+
+        try:
+            await self._wait_until(healthy, timeout_s, "health")
+        except LinkError as error:
+            raise LinkError(
+                f"vehicle not healthy within {timeout_s:g} s: not OK: {', '.join(missing)}",
+                "NOT_HEALTHY",
+            ) from error
+
+    async def arm(self) -> None:
+        """Arm the motors. Raises LinkError with MAVSDK's result (e.g. COMMAND_DENIED)."""
+        await self._request("arm", self._action.arm())
+
+    async def disarm(self) -> None:
+        """Disarm the motors (PX4 refuses in the air). Raises LinkError on refusal."""
+        await self._request("disarm", self._action.disarm())
+
+    async def takeoff(self, altitude_m: float, timeout_s: float) -> None:
+        """Take off to ``altitude_m`` above home and wait until that height is reached.
+
+        Parameters
+        ----------
+        altitude_m : float
+            Take-off height above home, metres (> 0).
+        timeout_s : float
+            Longest wait until the height is reached (within
+            ``config.altitude_tolerance_m``) and PX4 reports the take-off done (landed
+            state IN_AIR), seconds.
+
+        Raises
+        ------
+        LinkError
+            If the take-off is refused (MAVSDK result) or the height is not reached.
+        """
+        if not (math.isfinite(altitude_m) and altitude_m > 0):
+            raise ValueError(f"altitude_m must be finite and > 0, got {altitude_m}")
+        await self._request(
+            "set take-off altitude", self._action.set_takeoff_altitude(float(altitude_m))
+        )
+        await self._request("takeoff", self._action.takeoff())
+
+        async def reached() -> bool:
+            height_m = (await self._telemetry.position()).relative_altitude_m
+            if not abs(height_m - altitude_m) < self.config.altitude_tolerance_m:
+                return False
+            return bool((await self._telemetry.landed_state()).name == "IN_AIR")
+
+        await self._wait_until(reached, timeout_s, f"take-off to {altitude_m:g} m")
+
+    async def land(self, timeout_s: float) -> None:
+        """Land where the vehicle is and wait until PX4 reports ON_GROUND."""
+        await self._request("land", self._action.land())
+
+        async def on_ground() -> bool:
+            return bool((await self._telemetry.landed_state()).name == "ON_GROUND")
+
+        await self._wait_until(on_ground, timeout_s, "landed state ON_GROUND")
+
+    async def return_to_launch(self) -> None:
+        """Switch PX4 to return-to-launch (does not wait for the landing)."""
+        await self._request("return to launch", self._action.return_to_launch())
+
+    async def hold(self) -> None:
+        """Switch PX4 to HOLD (loiter at the current position)."""
+        await self._request("hold", self._action.hold())
+
+    # ------------------------------------------------------------------ offboard
+    def _check_stream(self, what: str) -> None:
+        if self._is_stream_cut:
+            raise LinkError(f"{what} failed: the set point stream was cut", "STREAM_CUT")
+
+    async def start_offboard(self, position_W: ArrayLike, yaw_enu_rad: float) -> None:
+        """Send a first position set point, then switch PX4 to OFFBOARD.
+
+        Parameters
+        ----------
+        position_W : array-like, shape (3,)
+            Set point in world ENU, metres.
+        yaw_enu_rad : float
+            Heading in world ENU, radians, counter-clockwise from east.
+
+        Raises
+        ------
+        LinkError
+            With MAVSDK's result if PX4 refuses offboard.
+        """
+        await self.set_position(position_W, yaw_enu_rad)
+        await self._request("start offboard", self._offboard.start())
+
+    async def set_position(self, position_W: ArrayLike, yaw_enu_rad: float) -> None:
+        """Set the offboard position target.
+
+        Parameters
+        ----------
+        position_W : array-like, shape (3,)
+            Target in world ENU, metres.
+        yaw_enu_rad : float
+            Heading in world ENU, radians, counter-clockwise from east.
+        """
+        from mavsdk.asyncio.plugins.offboard import PositionNedYaw
+
+        north_m, east_m, down_m = enu2ned(_check_vector(position_W, "position_W"))
+        yaw_ned_deg = _check_yaw(yaw_enu_rad)
+        self._check_stream("set position")
+        setpoint = PositionNedYaw(float(north_m), float(east_m), float(down_m), yaw_ned_deg)
+        await self._request("set position", self._offboard.set_position_ned(setpoint))
+
+    async def set_velocity(self, velocity_W: ArrayLike, yaw_enu_rad: float) -> None:
+        """Set the offboard velocity target.
+
+        Parameters
+        ----------
+        velocity_W : array-like, shape (3,)
+            Velocity in world ENU, m/s.
+        yaw_enu_rad : float
+            Heading in world ENU, radians, counter-clockwise from east.
+        """
+        from mavsdk.asyncio.plugins.offboard import VelocityNedYaw
+
+        north_m_s, east_m_s, down_m_s = enu2ned(_check_vector(velocity_W, "velocity_W"))
+        yaw_ned_deg = _check_yaw(yaw_enu_rad)
+        self._check_stream("set velocity")
+        setpoint = VelocityNedYaw(float(north_m_s), float(east_m_s), float(down_m_s), yaw_ned_deg)
+        await self._request("set velocity", self._offboard.set_velocity_ned(setpoint))
+
+    async def stop_offboard(self) -> None:
+        """Leave OFFBOARD; PX4 switches to HOLD. Waits until telemetry shows HOLD."""
+        self._check_stream("stop offboard")
+        await self._request("stop offboard", self._offboard.stop())
+
+        async def in_hold() -> bool:
+            return await self._flight_mode_name() == "HOLD"
+
+        await self._wait_until(in_hold, self.config.mode_change_timeout_s, "flight mode HOLD")
+
+    async def cut_setpoint_stream(self) -> None:
+        """Kill switch: stop MAVSDK's own 20 Hz re-sending of the last offboard set point.
+
+        PX4 then no longer receives set points and, after ``COM_OF_LOSS_T``, applies its
+        offboard-loss failsafe (HOLD, then land). Telemetry and actions keep working; the
+        offboard commands of this link raise ``LinkError(result="STREAM_CUT")`` after it.
+
+        Notes
+        -----
+        It destroys MAVSDK's Offboard plugin, reached through the private attribute
+        ``OffboardAsync._plugin`` (mavsdk 4.1; there is no public way to stop the
+        re-sending). If that attribute is missing (another mavsdk version), it falls back
+        to ``Mavsdk.remove_connection``, which also ends telemetry and actions.
+        """
+        self._is_stream_cut = True
+        plugin = getattr(self._offboard, "_plugin", None)
+        if plugin is not None and callable(getattr(plugin, "destroy", None)):
+            plugin.destroy()
+            return
+        await self._request("remove connection", self._mavsdk.remove_connection(self._handle))
+
+    # ------------------------------------------------------------------ telemetry
+    async def telemetry(self) -> VehicleTelemetry:
+        """The latest cached vehicle state, converted to world ENU."""
+        tel = self._telemetry
+        pos_vel = await tel.position_velocity_ned()
+        attitude = await tel.attitude_euler()
+        battery = await tel.battery()
+        position_ned = (pos_vel.position.north_m, pos_vel.position.east_m, pos_vel.position.down_m)
+        velocity_ned = (
+            pos_vel.velocity.north_m_s,
+            pos_vel.velocity.east_m_s,
+            pos_vel.velocity.down_m_s,
+        )
+        roll_rad, pitch_rad = roll_pitch_frd_deg2flu_rad(attitude.roll_deg, attitude.pitch_deg)
+        return VehicleTelemetry(
+            position_W=_frozen_vector(ned2enu(position_ned)),
+            velocity_W=_frozen_vector(ned2enu(velocity_ned)),
+            roll_rad=roll_rad,
+            pitch_rad=pitch_rad,
+            yaw_enu_rad=float(yaw_ned_deg2enu_rad(attitude.yaw_deg)),
+            flight_mode=str((await tel.flight_mode()).name),
+            is_armed=bool(await tel.armed()),
+            is_in_air=bool(await tel.in_air()),
+            landed_state=str((await tel.landed_state()).name),
+            battery_fraction=float(battery.remaining_percent) / 100.0,
+            relative_altitude_m=float((await tel.position()).relative_altitude_m),
+        )
