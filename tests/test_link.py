@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import asyncio
 import math
-import socket
 import time
-from collections.abc import AsyncIterator, Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable
 from contextlib import asynccontextmanager
 from typing import TypeVar
 
 import numpy as np
 import pytest
+from loopback import free_udp_port, poll, wait_within
 
 from flight.sim_vehicle import Px4Mode, SimVehicle, SimVehicleConfig, SimVehicleStatus
 
@@ -22,25 +22,8 @@ from flight.link import LinkConfig, LinkError, VehicleLink  # noqa: E402
 T = TypeVar("T")
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
 async def within(awaitable: Awaitable[T], timeout_s: float = 20.0) -> T:
-    return await asyncio.wait_for(awaitable, timeout_s)
-
-
-async def poll(check: Callable[[], Awaitable[bool]], timeout_s: float, what: str) -> None:
-    async def loop() -> None:
-        while not await check():
-            await asyncio.sleep(0.05)
-
-    try:
-        await asyncio.wait_for(loop(), timeout_s)
-    except asyncio.TimeoutError as error:
-        raise AssertionError(f"timed out after {timeout_s} s waiting for {what}") from error
+    return await wait_within(awaitable, timeout_s)
 
 
 @asynccontextmanager

@@ -11,6 +11,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 import pytest
+from loopback import free_udp_port, poll, wait_within
 from pymavlink.dialects.v20 import common as mavlink
 
 from flight.sim_dynamics import DynamicsConfig
@@ -18,12 +19,6 @@ from flight.sim_vehicle import LandedState, Px4Mode, SimVehicle, SimVehicleConfi
 
 T = TypeVar("T")
 DT_S = 0.01
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 # ---------------------------------------------------------------------- lock-step helpers
@@ -331,18 +326,7 @@ mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
 
 
 async def within(awaitable: Awaitable[T], timeout_s: float = 10.0) -> T:
-    return await asyncio.wait_for(awaitable, timeout_s)
-
-
-async def poll(check: Callable[[], Awaitable[bool]], timeout_s: float, what: str) -> None:
-    async def loop() -> None:
-        while not await check():
-            await asyncio.sleep(0.05)
-
-    try:
-        await asyncio.wait_for(loop(), timeout_s)
-    except asyncio.TimeoutError as error:
-        raise AssertionError(f"timed out after {timeout_s} s waiting for {what}") from error
+    return await wait_within(awaitable, timeout_s)
 
 
 async def connect(port: int) -> tuple[Any, Any, Any]:
