@@ -19,6 +19,7 @@ from dataclasses import field as dc_field
 import numpy as np
 from numpy.typing import NDArray
 
+from planning.box_geometry import BoxProblem
 from planning.field import FieldConfig, SigmoidField, segments_clear
 from planning.gradient import GradientConfig, plan_gradient
 from planning.metrics import PathMetrics, path_length, path_metrics, sample_path
@@ -30,6 +31,9 @@ from planning.safe_zone import SafeZoneConfig, plan_safe_zone
 from planning.scene import Scene
 
 PLANNERS = ("safe-zone", "moving-points", "gradient", "ompl")
+
+Problem = Scene | BoxProblem
+"""What a planner plans through: a scene known in advance, or boxes from a live map."""
 
 
 @dataclass(frozen=True)
@@ -122,13 +126,17 @@ class PlanOutcome:
         }
 
 
-def field_boxes(scene: Scene, config: PlannerConfig) -> tuple[NDArray, NDArray]:
+def field_boxes(scene: Problem, config: PlannerConfig) -> tuple[NDArray, NDArray]:
     """The obstacle boxes of ``scene`` for the field, (lo (K, 3), hi (K, 3)) [m].
+
+    A :class:`BoxProblem`'s boxes are used as they are.
 
     With ``config.resolution_m`` unset the voxel size starts at the obstacles' extent / 400
     (0.1 m at least) and grows by half until at most ``max_boxes`` boxes remain (curved
     surfaces need many boxes, and every field query pays for the boxes near it), up to 1 m.
     """
+    if isinstance(scene, BoxProblem):
+        return scene.geometry.boxes
     if not scene.obstacles:
         return np.zeros((0, 3)), np.zeros((0, 3))
     if config.resolution_m is not None:
@@ -142,7 +150,7 @@ def field_boxes(scene: Scene, config: PlannerConfig) -> tuple[NDArray, NDArray]:
     return lo, hi
 
 
-def build_field(scene: Scene, config: PlannerConfig) -> SigmoidField:
+def build_field(scene: Problem, config: PlannerConfig) -> SigmoidField:
     """The sigmoid field of ``scene``: its obstacle boxes plus six slabs that hold the bounds.
 
     The boxes are dilated by radius + clearance − offset.  The bound slabs start at the
@@ -178,7 +186,7 @@ def _bound_slabs(bmin: NDArray, bmax: NDArray, thickness_m: float = 1.0) -> tupl
 
 
 def plan_scene(
-    scene: Scene, config: PlannerConfig | None = None, field_: SigmoidField | None = None
+    scene: Problem, config: PlannerConfig | None = None, field_: SigmoidField | None = None
 ) -> PlanOutcome:
     """Plan from ``scene.start_W`` to ``scene.goal_W`` with the configured planner.
 
@@ -222,12 +230,12 @@ def plan_scene(
     return _outcome(scene, cfg, replace(result, time_ms=(time.perf_counter() - t0) * 1e3))
 
 
-def _outcome(scene: Scene, cfg: PlannerConfig, result: PlanResult) -> PlanOutcome:
+def _outcome(scene: Problem, cfg: PlannerConfig, result: PlanResult) -> PlanOutcome:
     metrics = path_metrics(result.path_W, scene.geometry.signed_distance, scene.vehicle_radius_m)
     return PlanOutcome(result, metrics, cfg.clearance_m)
 
 
-def _ompl(scene: Scene, start: NDArray, cfg: PlannerConfig, required: float) -> PlanResult:
+def _ompl(scene: Problem, start: NDArray, cfg: PlannerConfig, required: float) -> PlanResult:
     return plan_ompl(
         start,
         scene.goal_W,
@@ -240,7 +248,7 @@ def _ompl(scene: Scene, start: NDArray, cfg: PlannerConfig, required: float) -> 
     )
 
 
-def _default(scene: Scene, fld: SigmoidField, cfg: PlannerConfig, required: float) -> PlanResult:
+def _default(scene: Problem, fld: SigmoidField, cfg: PlannerConfig, required: float) -> PlanResult:
     box_distance = required - 0.5 * cfg.tolerance_m
     raw = plan_safe_zone(fld, scene.start_W, scene.goal_W, box_distance, cfg.safe_zone)
     if not cfg.fallback:
@@ -268,7 +276,7 @@ def _default(scene: Scene, fld: SigmoidField, cfg: PlannerConfig, required: floa
     return PlanResult(PlanStatus.EXACT, "safe-zone", best, None, cfg.ompl.planner, 0.0, iterations)
 
 
-def _restarts(scene: Scene, cfg: PlannerConfig, required: float) -> list[PlanResult]:
+def _restarts(scene: Problem, cfg: PlannerConfig, required: float) -> list[PlanResult]:
     """OMPL from the start with ``cfg.fallback_restarts`` consecutive seeds."""
     return [
         _ompl(scene, scene.start_W, replace(cfg, ompl=replace(cfg.ompl, seed=cfg.ompl.seed + i)),
@@ -277,7 +285,7 @@ def _restarts(scene: Scene, cfg: PlannerConfig, required: float) -> list[PlanRes
     ]  # fmt: skip
 
 
-def _splice(scene: Scene, raw_path: NDArray, cfg: PlannerConfig, required: float) -> PlanResult:
+def _splice(scene: Problem, raw_path: NDArray, cfg: PlannerConfig, required: float) -> PlanResult:
     """OMPL from the last raw point that has the required true clearance, spliced on."""
     d = scene.geometry.signed_distance(raw_path)
     ok = np.flatnonzero(d >= required)
@@ -296,7 +304,7 @@ def _postprocess(
     return smooth(shortcut(path, fld, box_distance), fld, box_distance)
 
 
-def _clearance_ok(scene: Scene, fld: SigmoidField, path: NDArray, min_centre_m: float) -> bool:
+def _clearance_ok(scene: Problem, fld: SigmoidField, path: NDArray, min_centre_m: float) -> bool:
     """True when all of ``path`` keeps ``min_centre_m`` from the true geometry (sampled every
     0.05 m).  The boxes cover the geometry, so a segment clear of them needs no exact check."""
     clear = segments_clear(fld, path, min_centre_m)
