@@ -1,11 +1,19 @@
 """A simulated PX4 quadrotor that speaks MAVLink 2 over UDP (pymavlink), for MAVSDK.
 
 The vehicle sends to one ground station address (``udpout``: MAVSDK listens with
-``udpin://127.0.0.1:PORT``) from its own ephemeral loopback socket and answers on it.
+``udpin://127.0.0.1:PORT``) from its own ephemeral loopback socket and answers on it; the
+encoding lives in :mod:`flight.sim_telemetry`. With ``link_enabled=False`` there is no
+socket at all: a lock-step driver hands messages to :meth:`SimVehicle.deliver` and reads
+:meth:`SimVehicle.snapshot`.
 
 Time is simulation time. :meth:`SimVehicle.step` advances it by ``dt_s`` and pumps the
-MAVLink I/O in the same call, so a test can drive it lock-step; :meth:`SimVehicle.start`
-runs the same loop in a thread paced against the wall clock (optionally sped up).
+MAVLink I/O in the same call, so a test can drive it lock-step; :meth:`SimVehicle.run`
+paces the same loop against the wall clock (optionally sped up) and :meth:`SimVehicle.start`
+runs it in a thread.
+
+Frames: world ENU, whose origin is the geodetic point ``home_lat_deg`` / ``home_lon_deg`` /
+``home_alt_amsl_m`` and is PX4's local NED origin too; the vehicle boots on the ground at
+``spawn_xy_m``, which is its home (HOME_POSITION, RTL, relative altitude).
 
 PX4 behaviour modelled (times in simulation seconds):
 
@@ -30,7 +38,6 @@ from __future__ import annotations
 
 import enum
 import math
-import socket
 import threading
 import time
 from collections.abc import Callable
@@ -41,49 +48,33 @@ import numpy as np
 from numpy.typing import NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
-from flight.ned import enu2ned, ned2enu, yaw_enu_rad2ned_deg, yaw_ned_deg2enu_rad
 from flight.sim_dynamics import DynamicsConfig, PointMassQuad, Setpoint
+from flight.sim_telemetry import (
+    GeodeticOrigin,
+    LandedState,
+    Px4Mode,
+    SimSnapshot,
+    TelemetryLink,
+    decode_command,
+    decode_setpoint,
+    param_name,
+    take_snapshot,
+    telemetry_command,
+)
 
 __all__ = [
     "CrashRecord",
     "FailsafeEvent",
     "LandedState",
     "Px4Mode",
+    "SimSnapshot",
     "SimVehicle",
     "SimVehicleConfig",
     "SimVehicleStatus",
 ]
 
 SignedDistance = Callable[[NDArray[np.float64]], NDArray[np.float64]]
-EARTH_RADIUS_M = 6_378_137.0
 FORCE_MAGIC = 21196
-
-
-class Px4Mode(enum.IntEnum):
-    """PX4 custom_mode values: ``main_mode << 16 | sub_mode << 24``."""
-
-    MANUAL = 1 << 16
-    ALTCTL = 2 << 16
-    POSCTL = 3 << 16
-    AUTO_READY = 4 << 16 | 1 << 24
-    AUTO_TAKEOFF = 4 << 16 | 2 << 24
-    AUTO_LOITER = 4 << 16 | 3 << 24
-    AUTO_MISSION = 4 << 16 | 4 << 24
-    AUTO_RTL = 4 << 16 | 5 << 24
-    AUTO_LAND = 4 << 16 | 6 << 24
-    ACRO = 5 << 16
-    OFFBOARD = 6 << 16
-    STABILIZED = 7 << 16
-
-
-class LandedState(enum.IntEnum):
-    """MAV_LANDED_STATE values."""
-
-    UNDEFINED = 0
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
 
 
 class SimVehicleStatus(enum.Enum):
@@ -114,18 +105,22 @@ class FailsafeEvent:
 class SimVehicleConfig:
     """Configuration of the simulated PX4 vehicle, in physical units.
 
-    ``gcs_port`` is the loopback UDP port the ground station (MAVSDK ``udpin``) listens on.
-    The geodetic home defaults to Uluru (Ayers Rock), 863 m AMSL; the world ENU origin is
-    the home position.
+    ``gcs_port`` is the loopback UDP port the ground station (MAVSDK ``udpin``) listens on;
+    with ``link_enabled=False`` no socket exists and it may be 0. ``home_lat_deg``,
+    ``home_lon_deg`` and ``home_alt_amsl_m`` are the geodetic coordinates of the world ENU
+    origin (default: Uluru (Ayers Rock), 863 m AMSL); the vehicle boots on the ground at
+    world ENU ``(spawn_xy_m[0], spawn_xy_m[1], 0)`` [m], which is its home.
     """
 
     gcs_port: int
     gcs_host: str = "127.0.0.1"
     system_id: int = 1
     component_id: int = 1
+    link_enabled: bool = True
     home_lat_deg: float = -25.3444
     home_lon_deg: float = 131.0369
     home_alt_amsl_m: float = 863.0
+    spawn_xy_m: tuple[float, float] = (0.0, 0.0)
     vehicle_radius_m: float = 0.3
     dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
     takeoff_alt_m: float = 2.5
@@ -137,10 +132,12 @@ class SimVehicleConfig:
     disarm_after_land_s: float = 2.0
     disarm_preflight_s: float = 10.0
     battery_drain_pct_s: float = 0.05
+    battery_start_pct: float = 100.0
 
     def __post_init__(self) -> None:
-        if not 0 < self.gcs_port < 65536:
-            raise ValueError(f"gcs_port must be in 1..65535, got {self.gcs_port}")
+        lowest_port = 1 if self.link_enabled else 0
+        if not lowest_port <= self.gcs_port < 65536:
+            raise ValueError(f"gcs_port must be in {lowest_port}..65535, got {self.gcs_port}")
         for name in (
             "vehicle_radius_m",
             "takeoff_alt_m",
@@ -155,82 +152,17 @@ class SimVehicleConfig:
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0.0:
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
-
-
-class _UdpWriter:
-    """File-like object that pymavlink writes packed messages into."""
-
-    def __init__(self, sock: socket.socket, address: tuple[str, int]) -> None:
-        self.sock = sock
-        self.address = address
-
-    def write(self, data: bytes) -> None:
-        try:
-            self.sock.sendto(data, self.address)
-        except OSError:
-            pass  # nobody listening yet (ICMP port unreachable); UDP is fire-and-forget
-
-
-# Telemetry streams: message name -> default rate [Hz] (close to PX4's on a UDP link).
-_DEFAULT_RATES_HZ = {
-    "HEARTBEAT": 1.0,
-    "SYS_STATUS": 2.0,
-    "GPS_RAW_INT": 5.0,
-    "GLOBAL_POSITION_INT": 10.0,
-    "LOCAL_POSITION_NED": 10.0,
-    "ATTITUDE": 20.0,
-    "ATTITUDE_QUATERNION": 20.0,
-    "HOME_POSITION": 0.5,
-    "BATTERY_STATUS": 1.0,
-    "EXTENDED_SYS_STATE": 2.0,
-    "ALTITUDE": 5.0,
-}
-_MSG_IDS = {
-    "HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
-    "SYS_STATUS": mavlink.MAVLINK_MSG_ID_SYS_STATUS,
-    "GPS_RAW_INT": mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
-    "GLOBAL_POSITION_INT": mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-    "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-    "ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
-    "ATTITUDE_QUATERNION": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-    "HOME_POSITION": mavlink.MAVLINK_MSG_ID_HOME_POSITION,
-    "BATTERY_STATUS": mavlink.MAVLINK_MSG_ID_BATTERY_STATUS,
-    "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-    "ALTITUDE": mavlink.MAVLINK_MSG_ID_ALTITUDE,
-    "AUTOPILOT_VERSION": mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-    "GPS_GLOBAL_ORIGIN": mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
-}
-_NAME_BY_ID = {msg_id: name for name, msg_id in _MSG_IDS.items()}
-
-_SENSORS = (
-    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    | mavlink.MAV_SYS_STATUS_SENSOR_GPS
-    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | mavlink.MAV_SYS_STATUS_AHRS
-    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
-)
-_CAPABILITIES = (
-    mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-)
-# type_mask bits of SET_POSITION_TARGET_LOCAL_NED: set = ignore that field.
-_IGNORE_POS = (1, 2, 4)
-_IGNORE_VEL = (8, 16, 32)
-_IGNORE_YAW = 1024
-_IGNORE_YAW_RATE = 2048
+        geodetic = (self.home_lat_deg, self.home_lon_deg, self.home_alt_amsl_m)
+        if not all(math.isfinite(v) for v in geodetic) or abs(self.home_lat_deg) >= 90.0:
+            raise ValueError(f"home must be finite with |lat| < 90 deg, got {geodetic}")
+        if len(self.spawn_xy_m) != 2 or not all(math.isfinite(v) for v in self.spawn_xy_m):
+            raise ValueError(f"spawn_xy_m must be 2 finite numbers, got {self.spawn_xy_m}")
+        if not 0.0 < self.battery_start_pct <= 100.0:
+            raise ValueError(f"battery_start_pct must be in (0, 100], got {self.battery_start_pct}")
+        if not math.isfinite(self.battery_drain_pct_s) or self.battery_drain_pct_s < 0.0:
+            raise ValueError(
+                f"battery_drain_pct_s must be finite and >= 0, got {self.battery_drain_pct_s}"
+            )
 
 
 class SimVehicle:
@@ -245,6 +177,13 @@ class SimVehicle:
         metres to the nearest obstacle surface (negative inside). The ground plane z = 0
         is handled separately and must not be part of it.
 
+    Attributes
+    ----------
+    home_W : ndarray, shape (3,), float64, read-only
+        Home = the spawn point on the ground, metres, world ENU.
+    battery_pct : float
+        Remaining battery charge, percent; drains at ``battery_drain_pct_s`` while armed.
+
     Use as a context manager (or call :meth:`close`) to release the socket and thread.
     """
 
@@ -253,7 +192,9 @@ class SimVehicle:
     ) -> None:
         self.config = config
         self.signed_distance = signed_distance
-        self.dynamics = PointMassQuad(config.dynamics)
+        self.home_W = np.array([*config.spawn_xy_m, 0.0])
+        self.home_W.flags.writeable = False
+        self.dynamics = PointMassQuad(config.dynamics, position_W=self.home_W.copy())
         self.time_s = 0.0
         self.mode = Px4Mode.AUTO_LOITER
         self.armed = False
@@ -273,17 +214,14 @@ class SimVehicle:
         self._lock = threading.RLock()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._sock.bind(("127.0.0.1", 0))
-        self._sock.setblocking(False)
-        self._mav = mavlink.MAVLink(
-            _UdpWriter(self._sock, (config.gcs_host, config.gcs_port)),
-            srcSystem=config.system_id,
-            srcComponent=config.component_id,
-        )
-        self._mav.robust_parsing = True
-        self._periods_s = {name: 1.0 / hz for name, hz in _DEFAULT_RATES_HZ.items()}
-        self._next_send_s = dict.fromkeys(self._periods_s, 0.0)
+        self._link: TelemetryLink | None = None
+        if config.link_enabled:
+            origin = GeodeticOrigin(
+                config.home_lat_deg, config.home_lon_deg, config.home_alt_amsl_m
+            )
+            self._link = TelemetryLink(
+                (config.gcs_host, config.gcs_port), config.system_id, config.component_id, origin
+            )
         self._setpoint: Setpoint | None = None
         self._offboard_sp: Setpoint | None = None
         self._last_offboard_sp_s = -math.inf
@@ -294,7 +232,7 @@ class SimVehicle:
         self._on_ground_since_s: float | None = 0.0
         self._rtl_phase = "climb"
         self._rtl_alt_m = config.rtl_return_alt_m
-        self._battery_pct = 100.0
+        self.battery_pct = config.battery_start_pct
 
     # ------------------------------------------------------------------ public API
     @property
@@ -305,8 +243,9 @@ class SimVehicle:
     @property
     def local_address(self) -> tuple[str, int]:
         """(host, port) of the vehicle's own UDP socket (where it receives)."""
-        host, port = self._sock.getsockname()
-        return str(host), int(port)
+        if self._link is None:
+            raise RuntimeError("the MAVLink link is disabled (link_enabled=False)")
+        return self._link.local_address
 
     @property
     def last_offboard_setpoint_s(self) -> float:
@@ -332,13 +271,32 @@ class SimVehicle:
             return LandedState.LANDING
         return LandedState.IN_AIR
 
+    def snapshot(self) -> SimSnapshot:
+        """The true state now (world ENU, body FLU), taken under the lock."""
+        with self._lock:
+            return take_snapshot(self)
+
+    def deliver(self, msg: Any) -> int | None:
+        """Handle one pymavlink message object as if it had arrived on the link.
+
+        Returns
+        -------
+        int or None
+            The MAV_RESULT of a COMMAND_LONG / COMMAND_INT / SET_MODE (also sent as
+            COMMAND_ACK when the link is enabled), None for any other message.
+        """
+        with self._lock:
+            return self._handle_safely(msg)
+
     def step(self, dt_s: float) -> None:
         """Advance simulation time by ``dt_s`` seconds: read MAVLink, run the flight modes
         and the dynamics, check for a crash, send the telemetry that is due."""
         if not math.isfinite(dt_s) or dt_s <= 0.0:
             raise ValueError(f"dt_s must be finite and > 0, got {dt_s}")
         with self._lock:
-            self._receive()
+            if self._link is not None:
+                for msg in self._link.receive():
+                    self._handle_safely(msg)
             self.time_s += dt_s
             self._update_modes()
             if self.crash is None:
@@ -348,21 +306,42 @@ class SimVehicle:
                 self.dynamics.step(dt_s, self._setpoint, motors_on)
                 self._check_crash()
             if self.armed:
-                self._battery_pct = max(
-                    0.0, self._battery_pct - self.config.battery_drain_pct_s * dt_s
+                self.battery_pct = max(
+                    0.0, self.battery_pct - self.config.battery_drain_pct_s * dt_s
                 )
-            self._send_due()
+            if self._link is not None:
+                self._link.send_due(self)
+
+    def run(
+        self,
+        time_scale: float = 1.0,
+        dt_s: float = 0.01,
+        keep_going: Callable[[], bool] | None = None,
+    ) -> None:
+        """Call :meth:`step` in this thread, ``time_scale`` simulated seconds per
+        wall-clock second, until :meth:`stop` is called or ``keep_going()`` (asked after
+        every step) returns False."""
+        if not math.isfinite(time_scale) or time_scale <= 0.0:
+            raise ValueError(f"time_scale must be finite and > 0, got {time_scale}")
+        start_wall = time.monotonic()
+        start_sim = self.time_s
+        while not self._stop.is_set():
+            self.step(dt_s)
+            if keep_going is not None and not keep_going():
+                return
+            lag_s = (self.time_s - start_sim) / time_scale - (time.monotonic() - start_wall)
+            if lag_s > 0.0:
+                time.sleep(lag_s)
 
     def start(self, time_scale: float = 1.0, dt_s: float = 0.01) -> None:
-        """Run :meth:`step` in a background thread, ``time_scale`` simulated seconds per
-        wall-clock second."""
+        """Run :meth:`run` in a background thread."""
         if self._thread is not None:
             raise RuntimeError("SimVehicle is already running")
         if not math.isfinite(time_scale) or time_scale <= 0.0:
             raise ValueError(f"time_scale must be finite and > 0, got {time_scale}")
         self._stop.clear()
         self._thread = threading.Thread(
-            target=self._run, args=(time_scale, dt_s), name="sim-vehicle", daemon=True
+            target=self.run, args=(time_scale, dt_s), name="sim-vehicle", daemon=True
         )
         self._thread.start()
 
@@ -376,7 +355,8 @@ class SimVehicle:
     def close(self) -> None:
         """Stop the thread and close the socket."""
         self.stop()
-        self._sock.close()
+        if self._link is not None:
+            self._link.close()
 
     def __enter__(self) -> SimVehicle:
         return self
@@ -384,124 +364,51 @@ class SimVehicle:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    # ------------------------------------------------------------------ loop
-    def _run(self, time_scale: float, dt_s: float) -> None:
-        start_wall = time.monotonic()
-        start_sim = self.time_s
-        while not self._stop.is_set():
-            self.step(dt_s)
-            lag_s = (self.time_s - start_sim) / time_scale - (time.monotonic() - start_wall)
-            if lag_s > 0.0:
-                time.sleep(lag_s)
-
-    def _receive(self) -> None:
-        while True:
-            try:
-                data = self._sock.recv(65535)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                return
-            try:
-                messages = self._mav.parse_buffer(data) or []
-            except mavlink.MAVError:
-                continue
-            for msg in messages:
-                try:
-                    self._handle(msg)
-                except Exception as error:  # noqa: BLE001 - keep the vehicle alive, record it
-                    self.errors.append(f"{msg.get_type()}: {error!r}")
-
     # ------------------------------------------------------------------ handlers
+    def _handle_safely(self, msg: Any) -> int | None:
+        try:
+            return self._handle(msg)
+        except Exception as error:  # noqa: BLE001 - keep the vehicle alive, record it
+            self.errors.append(f"{msg.get_type()}: {error!r}")
+            return None
+
     def _is_for_me(self, msg: Any) -> bool:
         return int(getattr(msg, "target_system", 0)) in (0, self.config.system_id)
 
-    def _handle(self, msg: Any) -> None:
+    def _handle(self, msg: Any) -> int | None:
         kind = msg.get_type()
-        if kind in ("COMMAND_LONG", "COMMAND_INT") and self._is_for_me(msg):
-            params = (msg.param1, msg.param2, msg.param3, msg.param4)
-            tail = (
-                (msg.param5, msg.param6, msg.param7)
-                if kind == "COMMAND_LONG"
-                else (float(msg.x), float(msg.y), msg.z)
-            )
-            self.received_commands.append((self.time_s, int(msg.command), params + tail))
+        if kind in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE") and self._is_for_me(msg):
+            command, params = decode_command(msg)
+            self.received_commands.append((self.time_s, command, params))
+            result = mavlink.MAV_RESULT_FAILED
             try:
-                result = self._command(int(msg.command), params + tail)
-            except Exception:
-                self._mav.command_ack_send(
-                    msg.command,
-                    mavlink.MAV_RESULT_FAILED,
-                    0,
-                    0,
-                    msg.get_srcSystem(),
-                    msg.get_srcComponent(),
-                )
-                raise
-            self._mav.command_ack_send(
-                msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
-            )
-        elif kind == "SET_POSITION_TARGET_LOCAL_NED" and self._is_for_me(msg):
+                result = self._command(command, params)
+            finally:
+                if self._link is not None:
+                    self._link.ack(msg, command, result)
+            return result
+        if kind == "SET_POSITION_TARGET_LOCAL_NED" and self._is_for_me(msg):
             self._offboard_setpoint(msg)
-        elif kind == "PING" and msg.target_system == 0:
-            self._mav.ping_send(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent())
-        elif kind == "TIMESYNC" and msg.tc1 == 0:
-            self._mav.timesync_send(int(self.time_s * 1e9) + 1, msg.ts1)
         elif kind == "PARAM_SET" and self._is_for_me(msg):
-            name = _param_name(msg.param_id)
+            name = param_name(msg.param_id)
             if name in self.params:
                 self.params[name] = float(msg.param_value)
-            self._send_param(name)
-        elif kind == "PARAM_REQUEST_READ" and self._is_for_me(msg):
-            names = list(self.params)
-            name = _param_name(msg.param_id)
-            if msg.param_index >= 0 and msg.param_index < len(names):
-                name = names[msg.param_index]
-            self._send_param(name)
-        elif kind == "PARAM_REQUEST_LIST" and self._is_for_me(msg):
-            for name in self.params:
-                self._send_param(name)
+            if self._link is not None:
+                self._link.send_param(self.params, name)
+        elif self._link is not None:
+            self._link.answer(msg, self.time_s, self.params)
+        return None
 
-    def _send_param(self, name: str) -> None:
-        names = list(self.params)
-        if name not in self.params:
-            return  # PX4 stays silent about unknown parameters
-        self._mav.param_value_send(
-            name.encode(),
-            self.params[name],
-            mavlink.MAV_PARAM_TYPE_REAL32,
-            len(names),
-            names.index(name),
-        )
+    def _statustext(self, severity: int, text: str) -> None:
+        if self._link is not None:
+            self._link.statustext(severity, text)
 
     def _command(self, command: int, p: tuple[float, ...]) -> int:
         accepted = mavlink.MAV_RESULT_ACCEPTED
         denied = mavlink.MAV_RESULT_DENIED
-        if command == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            name = _NAME_BY_ID.get(int(p[0]))
-            if name is None:
-                return denied
-            self._send(name)
-            return accepted
-        if command == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._send("AUTOPILOT_VERSION")
-            return accepted
-        if command == mavlink.MAV_CMD_GET_HOME_POSITION:
-            self._send("HOME_POSITION")
-            return accepted
-        if command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            name = _NAME_BY_ID.get(int(p[0]))
-            if name is None or name not in self._periods_s:
-                return denied
-            interval_us = p[1]
-            if interval_us == 0:
-                self._periods_s[name] = 1.0 / _DEFAULT_RATES_HZ[name]
-            elif interval_us < 0:
-                self._periods_s[name] = math.inf
-            else:
-                self._periods_s[name] = interval_us * 1e-6
-            self._next_send_s[name] = self.time_s
-            return accepted
+        result = telemetry_command(self._link, command, p, self)
+        if result is not None:
+            return result
         if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             return self._arm_disarm(p[0] > 0.5, p[1] == FORCE_MAGIC)
         if command == mavlink.MAV_CMD_NAV_TAKEOFF:
@@ -510,7 +417,7 @@ class SimVehicle:
             altitude_m = (
                 p[6] - self.config.home_alt_amsl_m
                 if math.isfinite(p[6])
-                else self.params["MIS_TAKEOFF_ALT"]
+                else self.home_W[2] + self.params["MIS_TAKEOFF_ALT"]
             )
             self._set_mode(Px4Mode.AUTO_TAKEOFF)
             x, y, _ = self.dynamics.position_W
@@ -591,51 +498,13 @@ class SimVehicle:
             self._setpoint = self._offboard_sp
 
     def _offboard_setpoint(self, msg: Any) -> None:
-        mask = int(msg.type_mask)
-        frame = int(msg.coordinate_frame)
-        if frame not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_NED):
+        setpoint = decode_setpoint(msg, self.dynamics.yaw_rad)
+        if setpoint is None:
             return
-        position_ned = np.array(
-            [
-                v if not mask & bit else math.nan
-                for v, bit in zip((msg.x, msg.y, msg.z), _IGNORE_POS, strict=True)
-            ]
-        )
-        velocity_ned = np.array(
-            [
-                v if not mask & bit else math.nan
-                for v, bit in zip((msg.vx, msg.vy, msg.vz), _IGNORE_VEL, strict=True)
-            ]
-        )
-        yaw = self.dynamics.yaw_rad
-        if frame == mavlink.MAV_FRAME_BODY_NED:
-            # Body-frame (forward, right, down) velocity: rotate by the current heading.
-            heading_ned_rad = math.radians(float(yaw_enu_rad2ned_deg(yaw)))
-            forward, right = velocity_ned[0], velocity_ned[1]
-            velocity_ned[0] = forward * math.cos(heading_ned_rad) - right * math.sin(
-                heading_ned_rad
-            )
-            velocity_ned[1] = forward * math.sin(heading_ned_rad) + right * math.cos(
-                heading_ned_rad
-            )
-            position_ned[:] = math.nan
-        position_W = ned2enu(position_ned)
-        velocity_W = ned2enu(velocity_ned)
-        yaw_rad: float | None = None
-        yaw_rate_rad_s: float | None = None
-        if not mask & _IGNORE_YAW and math.isfinite(msg.yaw):
-            yaw_rad = float(yaw_ned_deg2enu_rad(math.degrees(msg.yaw)))
-        elif not mask & _IGNORE_YAW_RATE and math.isfinite(msg.yaw_rate):
-            yaw_rate_rad_s = -float(msg.yaw_rate)  # NED clockwise -> ENU counter-clockwise
-        self._offboard_sp = Setpoint(
-            None if np.all(np.isnan(position_W)) else position_W,
-            None if np.all(np.isnan(velocity_W)) else velocity_W,
-            yaw_rad,
-            yaw_rate_rad_s,
-        )
+        self._offboard_sp = setpoint
         self._last_offboard_sp_s = self.time_s
         if self.mode == Px4Mode.OFFBOARD:
-            self._setpoint = self._offboard_sp
+            self._setpoint = setpoint
 
     # ------------------------------------------------------------------ modes
     def _setpoint_wants_ground(self) -> bool:
@@ -704,8 +573,9 @@ class SimVehicle:
                 self._rtl_phase = "return"
                 self._rtl_alt_m = return_alt_m
         if self._rtl_phase == "return":
-            self._setpoint = Setpoint(np.array([0.0, 0.0, self._rtl_alt_m]), None, yaw)
-            if math.hypot(x, y) < 0.3:
+            home_x, home_y, _ = self.home_W
+            self._setpoint = Setpoint(np.array([home_x, home_y, self._rtl_alt_m]), None, yaw)
+            if math.hypot(x - home_x, y - home_y) < 0.3:
                 self._rtl_phase = "land"
         if self._rtl_phase == "land":
             self._setpoint = _descend(x, y, self.params["MPC_LAND_SPEED"], yaw)
@@ -725,176 +595,6 @@ class SimVehicle:
                 mavlink.MAV_SEVERITY_CRITICAL, f"CRASH at ENU ({x:.1f}, {y:.1f}, {z:.1f})"
             )
 
-    # ------------------------------------------------------------------ telemetry
-    def _statustext(self, severity: int, text: str) -> None:
-        self._mav.statustext_send(severity, text.encode()[:50])
-
-    def _send_due(self) -> None:
-        for name, period_s in self._periods_s.items():
-            if self.time_s >= self._next_send_s[name] and math.isfinite(period_s):
-                self._send(name)
-                self._next_send_s[name] = max(self._next_send_s[name] + period_s, self.time_s)
-
-    def _geodetic(self) -> tuple[int, int, int, int]:
-        cfg = self.config
-        x, y, z = self.dynamics.position_W
-        lat = cfg.home_lat_deg + math.degrees(y / EARTH_RADIUS_M)
-        lon = cfg.home_lon_deg + math.degrees(
-            x / (EARTH_RADIUS_M * math.cos(math.radians(cfg.home_lat_deg)))
-        )
-        return (
-            int(round(lat * 1e7)),
-            int(round(lon * 1e7)),
-            int(round((cfg.home_alt_amsl_m + z) * 1000.0)),
-            int(round(z * 1000.0)),
-        )
-
-    def _send(self, name: str) -> None:
-        cfg = self.config
-        dyn = self.dynamics
-        mav = self._mav
-        boot_ms = int(self.time_s * 1000.0) & 0xFFFFFFFF
-        usec = int(self.time_s * 1e6)
-        position_ned = enu2ned(dyn.position_W)
-        velocity_ned = enu2ned(dyn.velocity_W)
-        yaw_ned_deg = float(yaw_enu_rad2ned_deg(dyn.yaw_rad))
-        lat, lon, alt_mm, rel_mm = self._geodetic()
-        voltage_v = 14.0 + 2.8 * self._battery_pct / 100.0
-        current_a = 12.0 if self.armed else 0.5
-        if name == "HEARTBEAT":
-            base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-            if self.armed:
-                base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-            state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
-            if self.crash is not None:
-                state = mavlink.MAV_STATE_EMERGENCY
-            mav.heartbeat_send(
-                mavlink.MAV_TYPE_QUADROTOR,
-                mavlink.MAV_AUTOPILOT_PX4,
-                base_mode,
-                int(self.mode),
-                state,
-            )
-        elif name == "SYS_STATUS":
-            healthy = _SENSORS if self.gps_fix_ok else _SENSORS & ~mavlink.MAV_SYS_STATUS_SENSOR_GPS
-            if self.crash is None and self.gps_fix_ok:
-                healthy |= mavlink.MAV_SYS_STATUS_PREARM_CHECK
-            present = _SENSORS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
-            mav.sys_status_send(
-                present,
-                present,
-                healthy,
-                200,
-                int(voltage_v * 1000.0),
-                int(current_a * 100.0),
-                int(self._battery_pct),
-                0,
-                0,
-                0,
-                0,
-                0,
-                0,
-            )
-        elif name == "GPS_RAW_INT":
-            fix = mavlink.GPS_FIX_TYPE_3D_FIX if self.gps_fix_ok else mavlink.GPS_FIX_TYPE_NO_FIX
-            speed_cm_s = int(np.hypot(velocity_ned[0], velocity_ned[1]) * 100.0)
-            mav.gps_raw_int_send(usec, fix, lat, lon, alt_mm, 80, 120, speed_cm_s, 65535, 14)
-        elif name == "GLOBAL_POSITION_INT":
-            mav.global_position_int_send(
-                boot_ms,
-                lat,
-                lon,
-                alt_mm,
-                rel_mm,
-                *(int(round(v * 100.0)) for v in velocity_ned),
-                int(round(yaw_ned_deg * 100.0)) % 36000,
-            )
-        elif name == "LOCAL_POSITION_NED":
-            mav.local_position_ned_send(boot_ms, *position_ned.tolist(), *velocity_ned.tolist())
-        elif name in ("ATTITUDE", "ATTITUDE_QUATERNION"):
-            roll, pitch = dyn.roll_pitch_rad()
-            yaw = math.radians(yaw_ned_deg)
-            yaw_rate = -dyn.yaw_rate_rad_s
-            if name == "ATTITUDE":
-                mav.attitude_send(boot_ms, roll, pitch, yaw, 0.0, 0.0, yaw_rate)
-            else:
-                mav.attitude_quaternion_send(
-                    boot_ms, *_quaternion(roll, pitch, yaw), 0.0, 0.0, yaw_rate
-                )
-        elif name == "HOME_POSITION":
-            mav.home_position_send(
-                int(round(cfg.home_lat_deg * 1e7)),
-                int(round(cfg.home_lon_deg * 1e7)),
-                int(round(cfg.home_alt_amsl_m * 1000.0)),
-                0.0,
-                0.0,
-                0.0,
-                [1.0, 0.0, 0.0, 0.0],
-                0.0,
-                0.0,
-                0.0,
-                usec,
-            )
-        elif name == "GPS_GLOBAL_ORIGIN":
-            mav.gps_global_origin_send(
-                int(round(cfg.home_lat_deg * 1e7)),
-                int(round(cfg.home_lon_deg * 1e7)),
-                int(round(cfg.home_alt_amsl_m * 1000.0)),
-                usec,
-            )
-        elif name == "BATTERY_STATUS":
-            cells_mv = [int(voltage_v * 250.0)] * 4 + [65535] * 6
-            mav.battery_status_send(
-                0,
-                mavlink.MAV_BATTERY_FUNCTION_ALL,
-                mavlink.MAV_BATTERY_TYPE_LIPO,
-                32767,
-                cells_mv,
-                int(current_a * 100.0),
-                -1,
-                -1,
-                int(self._battery_pct),
-            )
-        elif name == "EXTENDED_SYS_STATE":
-            mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED, int(self.landed_state))
-        elif name == "ALTITUDE":
-            z = float(dyn.position_W[2])
-            amsl = cfg.home_alt_amsl_m + z
-            mav.altitude_send(usec, amsl, amsl, -float(position_ned[2]), z, math.nan, z)
-        elif name == "AUTOPILOT_VERSION":
-            px4_v1_15 = (1 << 24) | (15 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
-            mav.autopilot_version_send(
-                _CAPABILITIES,
-                px4_v1_15,
-                px4_v1_15,
-                0,
-                0,
-                [0] * 8,
-                [0] * 8,
-                [0] * 8,
-                0,
-                0,
-                0x5EED_0000_0000_0001,
-            )
-
 
 def _descend(x: float, y: float, speed_m_s: float, yaw_rad: float) -> Setpoint:
     return Setpoint(np.array([x, y, math.nan]), np.array([0.0, 0.0, -speed_m_s]), yaw_rad)
-
-
-def _param_name(raw: str | bytes) -> str:
-    text = raw.decode(errors="replace") if isinstance(raw, bytes) else raw
-    return text.rstrip("\x00")
-
-
-def _quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """(w, x, y, z) of the ZYX Euler angles (FRD body to NED)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )

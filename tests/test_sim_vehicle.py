@@ -15,7 +15,15 @@ from loopback import free_udp_port, poll, wait_within
 from pymavlink.dialects.v20 import common as mavlink
 
 from flight.sim_dynamics import DynamicsConfig
-from flight.sim_vehicle import LandedState, Px4Mode, SimVehicle, SimVehicleConfig, SimVehicleStatus
+from flight.sim_telemetry import EARTH_RADIUS_M
+from flight.sim_vehicle import (
+    LandedState,
+    Px4Mode,
+    SimSnapshot,
+    SimVehicle,
+    SimVehicleConfig,
+    SimVehicleStatus,
+)
 
 T = TypeVar("T")
 DT_S = 0.01
@@ -319,6 +327,116 @@ def test_gusts_are_seeded() -> None:
 
     np.testing.assert_array_equal(hover_error(3), hover_error(3))
     assert not np.allclose(hover_error(3), hover_error(4))
+
+
+# ---------------------------------------------------------------------- in process, no link
+def command_long(command: int, *params: float) -> Any:
+    full = list(params) + [math.nan] * (7 - len(params))
+    return mavlink.MAVLink_command_long_message(1, 1, command, 0, *full)
+
+
+def position_target_enu(x_m: float, y_m: float, z_m: float) -> Any:
+    """SET_POSITION_TARGET_LOCAL_NED of a position only (ENU in, NED on the wire)."""
+    mask = 8 | 16 | 32 | 64 | 128 | 256 | 1024 | 2048
+    return mavlink.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, y_m, x_m, -z_m, *[0.0] * 8
+    )
+
+
+def test_lockstep_without_link_arms_takes_off_and_flies_offboard() -> None:
+    with SimVehicle(SimVehicleConfig(gcs_port=0, link_enabled=False)) as sim:
+        with pytest.raises(RuntimeError, match="link is disabled"):
+            _ = sim.local_address
+        run_for(sim, 0.5)
+        offboard = command_long(mavlink.MAV_CMD_DO_SET_MODE, 129.0, 6.0, 0.0)
+        assert sim.deliver(offboard) == mavlink.MAV_RESULT_DENIED  # no set points yet
+        assert sim.deliver(command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)) == 0
+        assert sim.deliver(command_long(mavlink.MAV_CMD_NAV_TAKEOFF)) == 0
+        run_until(sim, lambda: sim.snapshot().mode == Px4Mode.AUTO_LOITER, limit_s=10.0)
+        assert sim.snapshot().position_W[2] == pytest.approx(sim.config.takeoff_alt_m, abs=0.1)
+        target = position_target_enu(3.0, 0.0, 2.5)
+        assert sim.deliver(target) is None
+        assert sim.deliver(offboard) == mavlink.MAV_RESULT_ACCEPTED
+        to_the_right: list[SimSnapshot] = []
+        run_for(sim, 6.0, lambda: (sim.deliver(target), to_the_right.append(sim.snapshot())))
+        snap = sim.snapshot()
+        assert snap.mode == Px4Mode.OFFBOARD and snap.armed and not snap.crashed
+        assert snap.landed_state == LandedState.IN_AIR
+        np.testing.assert_allclose(snap.position_W, [3.0, 0.0, 2.5], atol=0.05)
+        assert snap.time_s == pytest.approx(sim.time_s)
+        assert 0.0 < snap.battery_pct < 100.0
+        assert snap.yaw_rad == pytest.approx(math.pi / 2)  # facing north, as it booted
+        # Speeding up east = body right tilts the thrust right: FLU roll > 0 (right side
+        # down); speeding up north = forward tips the nose down: FLU pitch > 0.
+        assert max(s.roll_rad for s in to_the_right) > 0.05
+        assert max(abs(s.pitch_rad) for s in to_the_right) < 0.01
+        target = position_target_enu(3.0, 3.0, 2.5)
+        forward: list[SimSnapshot] = []
+        run_for(sim, 1.0, lambda: (sim.deliver(target), forward.append(sim.snapshot())))
+        assert max(s.pitch_rad for s in forward) > 0.05
+        assert max(abs(s.roll_rad) for s in forward) < 0.01
+        with pytest.raises(ValueError, match="read-only"):
+            snap.position_W[0] = 0.0
+        # SET_MODE (the message) is DO_SET_MODE by another name: back to HOLD.
+        hold = mavlink.MAVLink_set_mode_message(1, 1, int(Px4Mode.AUTO_LOITER))
+        assert sim.deliver(hold) == mavlink.MAV_RESULT_ACCEPTED
+        assert sim.snapshot().mode == Px4Mode.AUTO_LOITER
+        assert sim.errors == []
+
+
+def test_low_battery_start_and_config_validation() -> None:
+    with SimVehicle(
+        SimVehicleConfig(gcs_port=0, link_enabled=False, battery_start_pct=15.0)
+    ) as sim:
+        assert sim.snapshot().battery_pct == 15.0
+    with pytest.raises(ValueError, match="battery_start_pct must be in \\(0, 100\\], got 0.0"):
+        SimVehicleConfig(gcs_port=0, link_enabled=False, battery_start_pct=0.0)
+    with pytest.raises(ValueError, match="spawn_xy_m must be 2 finite numbers"):
+        SimVehicleConfig(gcs_port=14550, spawn_xy_m=(math.inf, 0.0))
+    with pytest.raises(ValueError, match="home must be finite"):
+        SimVehicleConfig(gcs_port=14550, home_alt_amsl_m=math.nan)
+
+
+def test_spawn_point_is_home_in_the_world_frame() -> None:
+    spawn_xy = (5.0, -3.0)
+    sim, gcs = make_lockstep(spawn_xy_m=spawn_xy)
+    with sim:
+        run_for(sim, 0.05)
+        local = [m for m in gcs.drain() if m.get_type() == "LOCAL_POSITION_NED"][-1]
+        assert (local.x, local.y, local.z) == pytest.approx((-3.0, 5.0, 0.0))  # north, east
+        assert gcs.command(sim, mavlink.MAV_CMD_GET_HOME_POSITION) == 0
+        home = [m for m in gcs.received if m.get_type() == "HOME_POSITION"][-1]
+        assert (home.x, home.y, home.z) == pytest.approx((-3.0, 5.0, 0.0))
+        cfg = sim.config
+        lat_deg = cfg.home_lat_deg + math.degrees(-3.0 / EARTH_RADIUS_M)
+        lon_deg = cfg.home_lon_deg + math.degrees(
+            5.0 / (EARTH_RADIUS_M * math.cos(math.radians(cfg.home_lat_deg)))
+        )
+        assert home.latitude == pytest.approx(lat_deg * 1e7, abs=1)
+        assert home.longitude == pytest.approx(lon_deg * 1e7, abs=1)
+        assert home.altitude == round(cfg.home_alt_amsl_m * 1000)
+        run_for(sim, 0.1)
+        position = [m for m in gcs.drain() if m.get_type() == "GLOBAL_POSITION_INT"][-1]
+        assert (position.lat, position.lon, position.relative_alt) == (
+            home.latitude,
+            home.longitude,
+            0,
+        )
+        take_off(sim, gcs)
+        np.testing.assert_allclose(sim.position_W, [5.0, -3.0, 3.0], atol=0.1)
+        gcs.received.clear()
+        run_for(sim, 0.2)
+        position = [m for m in gcs.drain() if m.get_type() == "GLOBAL_POSITION_INT"][-1]
+        assert position.relative_alt == pytest.approx(3000, abs=100)
+        away_ned = (1.0, 9.0, -3.0)  # ENU (9, 1, 3)
+        start_offboard(sim, gcs, lambda: gcs.setpoint_ned(away_ned))
+        run_for(sim, 5.0, lambda: gcs.setpoint_ned(away_ned))
+        np.testing.assert_allclose(sim.position_W, [9.0, 1.0, 3.0], atol=0.1)
+        assert gcs.command(sim, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 0
+        run_until(sim, lambda: not sim.armed, limit_s=60.0)
+        np.testing.assert_allclose(sim.position_W, [5.0, -3.0, 0.0], atol=0.35)
+        assert sim.errors == []
+    gcs.close()
 
 
 # ---------------------------------------------------------------------- real MAVSDK
