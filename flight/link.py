@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import asyncio
 import math
+import threading
+import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -31,9 +33,16 @@ from flight.ned import (
     yaw_ned_deg2enu_rad,
 )
 
-__all__ = ["LinkConfig", "LinkError", "VehicleLink", "VehicleTelemetry"]
+__all__ = ["LinkConfig", "LinkError", "VehicleLink", "VehicleTelemetry", "quiet_mavsdk_log"]
 
 T = TypeVar("T")
+
+
+def quiet_mavsdk_log() -> None:
+    """Keep MAVSDK's debug and info lines off the terminal (warnings and errors stay)."""
+    from mavsdk.logging import LogLevel, log_subscribe
+
+    log_subscribe(lambda level, _message, _file, _line: level < LogLevel.WARN)
 
 
 class LinkError(RuntimeError):
@@ -190,6 +199,10 @@ class VehicleLink:
         self._offboard: Any = OffboardAsync(system)
         self._is_stream_cut = False
         self._is_closed = False
+        self._fed_s = time.monotonic()
+        self._watchdog: threading.Thread | None = None
+        self._watchdog_stop = threading.Event()
+        self.watchdog_fired = False
 
     # ------------------------------------------------------------------ lifecycle
     @classmethod
@@ -260,6 +273,7 @@ class VehicleLink:
         if self._is_closed:
             return
         self._is_closed = True
+        self.stop_watchdog()
         self._offboard.destroy()
         self._mavsdk.destroy()
 
@@ -437,6 +451,33 @@ class VehicleLink:
         setpoint = PositionNedYaw(float(north_m), float(east_m), float(down_m), yaw_ned_deg)
         await self._request("set position", self._offboard.set_position_ned(setpoint))
 
+    async def set_position_velocity(
+        self, position_W: ArrayLike, velocity_W: ArrayLike, yaw_enu_rad: float
+    ) -> None:
+        """Set the offboard position target with a velocity feed-forward.
+
+        Parameters
+        ----------
+        position_W : array-like, shape (3,)
+            Target in world ENU, metres.
+        velocity_W : array-like, shape (3,)
+            Feed-forward velocity in world ENU, m/s.
+        yaw_enu_rad : float
+            Heading in world ENU, radians, counter-clockwise from east.
+        """
+        from mavsdk.asyncio.plugins.offboard import PositionNedYaw, VelocityNedYaw
+
+        north_m, east_m, down_m = enu2ned(_check_vector(position_W, "position_W"))
+        vn, ve, vd = enu2ned(_check_vector(velocity_W, "velocity_W"))
+        yaw_ned_deg = _check_yaw(yaw_enu_rad)
+        self._check_stream("set position and velocity")
+        position = PositionNedYaw(float(north_m), float(east_m), float(down_m), yaw_ned_deg)
+        velocity = VelocityNedYaw(float(vn), float(ve), float(vd), yaw_ned_deg)
+        await self._request(
+            "set position and velocity",
+            self._offboard.set_position_velocity_ned(position, velocity),
+        )
+
     async def set_velocity(self, velocity_W: ArrayLike, yaw_enu_rad: float) -> None:
         """Set the offboard velocity target.
 
@@ -479,12 +520,56 @@ class VehicleLink:
         re-sending). If that attribute is missing (another mavsdk version), it falls back
         to ``Mavsdk.remove_connection``, which also ends telemetry and actions.
         """
+        if not self._cut_stream_now():
+            await self._request("remove connection", self._mavsdk.remove_connection(self._handle))
+
+    def _cut_stream_now(self) -> bool:
+        """Destroy the Offboard plugin (any thread); False when it cannot be reached."""
         self._is_stream_cut = True
         plugin = getattr(self._offboard, "_plugin", None)
         if plugin is not None and callable(getattr(plugin, "destroy", None)):
             plugin.destroy()
-            return
-        await self._request("remove connection", self._mavsdk.remove_connection(self._handle))
+            return True
+        return False
+
+    def start_watchdog(self, timeout_s: float) -> None:
+        """Cut the set point stream when :meth:`feed` is not called for ``timeout_s``.
+
+        A control loop that hangs (a stuck computation, a blocked event loop) stops
+        feeding; the watchdog thread then stops MAVSDK's re-sending, so PX4's own
+        offboard-loss failsafe takes over ``COM_OF_LOSS_T`` later instead of the vehicle
+        flying on toward a stale set point.  A dead process needs no watchdog: its MAVSDK
+        dies with it.
+        """
+        if not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"timeout_s must be finite and > 0, got {timeout_s}")
+        self.feed()
+        self._watchdog_stop.clear()
+
+        def watch() -> None:
+            while not self._watchdog_stop.wait(timeout_s / 5.0):
+                if time.monotonic() - self._fed_s > timeout_s:
+                    self.watchdog_fired = True
+                    if not self._cut_stream_now():
+                        self._mavsdk.destroy()  # no plugin to destroy: end all traffic
+                    return
+
+        self._watchdog = threading.Thread(target=watch, name="setpoint-watchdog", daemon=True)
+        self._watchdog.start()
+
+    @property
+    def watchdog_running(self) -> bool:
+        return self._watchdog is not None
+
+    def feed(self) -> None:
+        """The control loop is alive (see :meth:`start_watchdog`)."""
+        self._fed_s = time.monotonic()
+
+    def stop_watchdog(self) -> None:
+        if self._watchdog is not None:
+            self._watchdog_stop.set()
+            self._watchdog.join(timeout=2.0)
+            self._watchdog = None
 
     # ------------------------------------------------------------------ telemetry
     async def telemetry(self) -> VehicleTelemetry:

@@ -3,9 +3,9 @@
 World ENU: x east, y north, z up, metres; yaw counter-clockwise from east, radians.
 PX4 local NED: north, east, down, metres; yaw clockwise from north, degrees.
 
-Both frames share their origin (home), so positions and velocities convert by the same
-axis permutation ``(x, y, z)_ENU = (east, north, -down)_NED`` (an involution), and yaw by
-``yaw_ned_deg = 90 - degrees(yaw_enu_rad)``.
+Both frames share their origin (PX4's local origin, not necessarily home), so positions
+and velocities convert by the same axis permutation ``(x, y, z)_ENU = (east, north,
+-down)_NED`` (an involution), and yaw by ``yaw_ned_deg = 90 - degrees(yaw_enu_rad)``.
 """
 
 from __future__ import annotations
