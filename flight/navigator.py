@@ -1,0 +1,375 @@
+"""Sense → map → plan: the live map, replanning, and the set point along the path.
+
+Depth frames are filtered and fused into the OctoMap; the obstacle boxes of the blocks each
+frame changed are merged again (``mapping.extract``).  Unknown space is assumed free
+(optimistic): the sensor looks where the vehicle goes — the yaw follows the path — and the
+speed is held below what the vehicle can stop within the sensor's range, so unknown space
+is seen before it is entered.
+
+The path is replanned (``planning.planner``, safe-zone with OMPL fallback, on the boxes
+within ``local_radius_m`` of the vehicle) when
+
+- there is no path, or the goal changed;
+- the map changed and the rest of the path no longer keeps the clearance (new obstacles);
+- ``refresh_s`` passed since the last plan (a shorter way may have opened);
+
+at most every ``min_replan_interval_s`` (10 Hz by default) unless the path is blocked.
+
+The set point follows a reference point that runs along the path at a speed limited by
+the cruise speed, braking for the goal and for turns (lateral acceleration), and the
+heading error (the sensor must look where the vehicle goes); it leads the vehicle's own
+projection on the path by at most ``lead_m``.  Position plus velocity feed-forward is what
+PX4's offboard position control tracks best.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mapping.extract import ExtractionConfig, ObstacleExtractor
+from mapping.occupancy import MappingConfig, OccupancyMap
+from perception.filters import DepthFilterConfig, filter_depth
+from perception.frame import DepthFrame, SensorModel
+from planning.box_geometry import BoxGeometry, BoxProblem
+from planning.field import SigmoidField, segments_clear
+from planning.planner import PlannerConfig, build_field, plan_scene
+from planning.result import PlanStatus
+
+__all__ = ["Command", "Navigator", "NavigatorConfig", "PlanEvent"]
+
+
+@dataclass(frozen=True)
+class NavigatorConfig:
+    """How the vehicle maps, plans and follows, in physical units.
+
+    Attributes
+    ----------
+    cruise_speed_m_s : float
+        Speed along the path where nothing limits it [m/s].
+    vehicle_radius_m, clearance_m : float
+        Vehicle size and the distance to keep from every obstacle surface beyond it [m].
+    map_resolution_m : float
+        OctoMap voxel edge [m].
+    accel_m_s2 : float
+        Acceleration and braking the reference assumes [m/s²] (below the vehicle's limit).
+    lateral_accel_m_s2 : float
+        Lateral acceleration allowed in turns [m/s²].
+    lead_m : float
+        How far the reference may run ahead of the vehicle's projection on the path [m].
+    min_replan_interval_s, refresh_s : float
+        Shortest time between two plans (unless blocked), longest time without a plan [s].
+    local_radius_m : float
+        Boxes within this distance of the vehicle are planned around [m].
+    stop_margin_m : float
+        Distance short of the sensor's range at which the vehicle must be able to stop [m].
+    """
+
+    cruise_speed_m_s: float = 2.0
+    vehicle_radius_m: float = 0.35
+    clearance_m: float = 0.5
+    map_resolution_m: float = 0.2
+    accel_m_s2: float = 2.0
+    lateral_accel_m_s2: float = 1.5
+    lead_m: float = 1.0
+    min_replan_interval_s: float = 0.1
+    refresh_s: float = 1.0
+    local_radius_m: float = 15.0
+    stop_margin_m: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PlanEvent:
+    """One planning call: when, from where, its result."""
+
+    time_s: float
+    start_W: NDArray[np.float64]
+    goal_W: NDArray[np.float64]
+    path_W: NDArray[np.float64]
+    status: str
+    fallback: str | None
+    time_ms: float
+    reason: str | None
+    trigger: str
+
+
+@dataclass(frozen=True)
+class Command:
+    """What to send now, world ENU: position set point, velocity feed-forward, yaw.
+
+    ``path_ok`` is False when no usable path exists (the supervisor brakes);
+    ``plan`` is the planning call made in this update, if any.
+    """
+
+    position_W: NDArray[np.float64]
+    velocity_W: NDArray[np.float64]
+    yaw_rad: float
+    path_ok: bool
+    plan: PlanEvent | None = None
+
+
+class Navigator:
+    """The live map and the path to one goal at a time.
+
+    Parameters
+    ----------
+    bounds_min_W, bounds_max_W : (3,) metres, world ENU
+        Where the vehicle may fly (the geofence); the planner keeps its clearance from them.
+    sensor : SensorModel
+        The depth sensor (its range limits the speed and the map's rays).
+    config : NavigatorConfig
+    planner : PlannerConfig, optional
+    """
+
+    def __init__(
+        self,
+        bounds_min_W: ArrayLike,
+        bounds_max_W: ArrayLike,
+        sensor: SensorModel,
+        config: NavigatorConfig | None = None,
+        planner: PlannerConfig | None = None,
+    ) -> None:
+        self.config = cfg = config or NavigatorConfig()
+        self.bounds_min_W = np.asarray(bounds_min_W, dtype=np.float64).reshape(3)
+        self.bounds_max_W = np.asarray(bounds_max_W, dtype=np.float64).reshape(3)
+        self.sensor = sensor
+        self.planner = replace(planner or PlannerConfig(), clearance_m=cfg.clearance_m)
+        self.occupancy = OccupancyMap(
+            MappingConfig(resolution_m=cfg.map_resolution_m, max_range_m=sensor.max_range_m)
+        )
+        self.extractor = ObstacleExtractor(self.occupancy, ExtractionConfig(unknown="free"))
+        self.filters = DepthFilterConfig(
+            min_range_m=sensor.min_range_m, max_range_m=sensor.max_range_m
+        )
+        self.goal_W: NDArray[np.float64] | None = None
+        self.path_W = np.zeros((0, 3))
+        self._s = np.zeros(0)
+        self._s_ref = 0.0
+        self._s_proj = 0.0
+        self._v_ref = 0.0
+        self._path_clearance_m = cfg.clearance_m
+        self._last_plan_s = -math.inf
+        self._map_changed = False
+        self._field: SigmoidField | None = None
+        self._problem: BoxProblem | None = None
+        self.n_plans = 0
+        self.n_fallbacks = 0
+        self.n_frames = 0
+
+    # ------------------------------------------------------------------ sense → map
+    def fuse(self, frame: DepthFrame) -> None:
+        """Filter one frame, insert it into the map, re-merge the boxes it changed."""
+        filtered = replace(frame, depth_m=filter_depth(frame.depth_m, self.filters))
+        points = filtered.points_W(self.sensor.min_range_m, self.sensor.max_range_m)
+        report = self.occupancy.insert_points(points, frame.origin_W)
+        if self.extractor.update(report.changed):
+            self._map_changed = True
+        self.n_frames += 1
+
+    # ------------------------------------------------------------------ plan → act
+    def set_goal(self, goal_W: ArrayLike) -> None:
+        """Fly to ``goal_W`` next (the path is replanned at the next update)."""
+        self.goal_W = np.asarray(goal_W, dtype=np.float64).reshape(3)
+        self.path_W = np.zeros((0, 3))
+        self._s = np.zeros(0)
+
+    def brake(self) -> None:
+        """Forget the reference speed (after braking the vehicle starts again from rest)."""
+        self._v_ref = 0.0
+
+    def update(
+        self,
+        now_s: float,
+        position_W: NDArray[np.float64],
+        velocity_W: NDArray[np.float64],
+        yaw_rad: float,
+        dt_s: float,
+    ) -> Command:
+        """Replan if needed, then the set point for the next ``dt_s`` seconds."""
+        if self.goal_W is None:
+            raise RuntimeError("Navigator.update before set_goal")
+        plan = self._maybe_replan(now_s, position_W)
+        if len(self.path_W) < 2:
+            return Command(position_W.copy(), np.zeros(3), yaw_rad, False, plan)
+        return self._follow(position_W, yaw_rad, dt_s, plan)
+
+    def distance_to_goal(self, position_W: NDArray[np.float64]) -> float:
+        assert self.goal_W is not None
+        return float(np.linalg.norm(self.goal_W - position_W))
+
+    # ------------------------------------------------------------------ planning
+    def _local_field(self, position_W: NDArray[np.float64]) -> tuple[BoxProblem, SigmoidField]:
+        assert self.goal_W is not None
+        cfg = self.config
+        boxes = self.extractor.boxes(centre_W=position_W, radius_m=cfg.local_radius_m)
+        reach = cfg.vehicle_radius_m + cfg.clearance_m + 1.0
+        problem = BoxProblem(
+            self.bounds_min_W,
+            self.bounds_max_W,
+            position_W.copy(),
+            self.goal_W,
+            cfg.vehicle_radius_m,
+            BoxGeometry(boxes.lo_W, boxes.hi_W, reach),
+        )
+        return problem, build_field(problem, self.planner)
+
+    def _blocked(self, position_W: NDArray[np.float64]) -> bool:
+        """Does the rest of the path lose its clearance in the current map?"""
+        assert self._field is not None
+        rest = self._rest_of_path(position_W)
+        need = self.config.vehicle_radius_m + self._path_clearance_m - self.planner.tolerance_m
+        return bool(len(rest) >= 2 and not np.all(segments_clear(self._field, rest, need)))
+
+    def _rest_of_path(self, position_W: NDArray[np.float64]) -> NDArray[np.float64]:
+        i = int(np.searchsorted(self._s, self._s_proj, side="right"))
+        return np.vstack([position_W, self.path_W[i:]])
+
+    def _maybe_replan(self, now_s: float, position_W: NDArray[np.float64]) -> PlanEvent | None:
+        cfg = self.config
+        since = now_s - self._last_plan_s
+        trigger = None
+        if len(self.path_W) < 2:
+            trigger = "no path"
+        if self._map_changed or self._field is None:
+            self._problem, self._field = self._local_field(position_W)
+            self._map_changed = False
+            if trigger is None and self._blocked(position_W):
+                trigger = "blocked"
+        if trigger is None and since >= cfg.refresh_s:
+            trigger = "refresh"
+        if trigger is None or (trigger == "refresh" and since < cfg.min_replan_interval_s):
+            return None
+        if trigger == "no path" and since < cfg.min_replan_interval_s:
+            return None
+        return self._replan(now_s, position_W, trigger)
+
+    def _replan(self, now_s: float, position_W: NDArray[np.float64], trigger: str) -> PlanEvent:
+        assert self._problem is not None and self._field is not None and self.goal_W is not None
+        cfg = self.config
+        t0 = time.perf_counter()
+        problem = replace(self._problem, start_W=position_W.copy(), goal_W=self.goal_W)
+        outcome = plan_scene(problem, self.planner, self._field)
+        clearance = cfg.clearance_m
+        if outcome.result.status == PlanStatus.START_IN_COLLISION:
+            # too close already (an obstacle seen late): leave with what clearance there is
+            d = problem.geometry.nearest_distance(position_W) - cfg.vehicle_radius_m
+            clearance = max(0.0, d - 0.1)
+            reduced = replace(self.planner, clearance_m=clearance)
+            outcome = plan_scene(problem, reduced, build_field(problem, reduced))
+        result = outcome.result
+        self._last_plan_s = now_s
+        self.n_plans += 1
+        if result.fallback is not None:
+            self.n_fallbacks += 1
+        if outcome.is_success:
+            self._set_path(result.path_W, clearance)
+        elif trigger == "blocked" or trigger == "no path":
+            self.path_W = np.zeros((0, 3))  # the old path is unsafe: none until one is found
+            self._s = np.zeros(0)
+        return PlanEvent(
+            now_s,
+            position_W.copy(),
+            self.goal_W.copy(),
+            result.path_W,
+            result.status.value,
+            result.fallback,
+            (time.perf_counter() - t0) * 1e3,
+            result.reason,
+            trigger,
+        )
+
+    def _set_path(self, path_W: NDArray[np.float64], clearance_m: float) -> None:
+        self.path_W = path_W
+        self._s = np.concatenate(
+            [[0.0], np.cumsum(np.linalg.norm(np.diff(path_W, axis=0), axis=1))]
+        )
+        self._s_ref = 0.0
+        self._s_proj = 0.0
+        self._path_clearance_m = clearance_m
+
+    # ------------------------------------------------------------------ following
+    def _point_at(self, s: float) -> NDArray[np.float64]:
+        s = float(np.clip(s, 0.0, self._s[-1]))
+        i = int(np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._s) - 2))
+        seg = self._s[i + 1] - self._s[i]
+        f = 0.0 if seg <= 0 else (s - self._s[i]) / seg
+        return self.path_W[i] + f * (self.path_W[i + 1] - self.path_W[i])
+
+    def _project(self, position_W: NDArray[np.float64]) -> float:
+        """Arc length of the closest path point, searched forward from the last one."""
+        a, b = self.path_W[:-1], self.path_W[1:]
+        ab = b - a
+        length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+        f = np.clip(np.einsum("ij,ij->i", position_W - a, ab) / length2, 0.0, 1.0)
+        d = np.linalg.norm(a + f[:, None] * ab - position_W, axis=1)
+        s = self._s[:-1] + f * np.sqrt(length2)
+        window = (s >= self._s_proj - 0.5) & (s <= self._s_proj + 5.0)
+        if not np.any(window):
+            window[:] = True
+        i = int(np.flatnonzero(window)[np.argmin(d[window])])
+        return float(s[i])
+
+    def _speed_limit(self, yaw_rad: float) -> float:
+        cfg = self.config
+        s_end = float(self._s[-1])
+        a = cfg.accel_m_s2
+        limit = min(cfg.cruise_speed_m_s, math.sqrt(2.0 * a * max(s_end - self._s_ref, 0.0)))
+        sensing = max(self.sensor.max_range_m - cfg.stop_margin_m, 0.5)
+        limit = min(limit, math.sqrt(2.0 * a * sensing))
+        # turns ahead: v_i <= sqrt(a_lat / curvature_i), reachable by braking from here
+        path, s = self.path_W, self._s
+        ahead = np.flatnonzero((s[1:-1] > self._s_ref) & (s[1:-1] < self._s_ref + 10.0)) + 1
+        for i in ahead:
+            u, w = path[i] - path[i - 1], path[i + 1] - path[i]
+            nu, nw = float(np.linalg.norm(u)), float(np.linalg.norm(w))
+            if nu < 1e-9 or nw < 1e-9:
+                continue
+            turn = math.acos(float(np.clip(np.dot(u, w) / (nu * nw), -1.0, 1.0)))
+            if turn < 1e-3:
+                continue
+            radius = 0.5 * min(nu, nw) / max(math.tan(turn / 2.0), 1e-6)
+            v_turn = math.sqrt(cfg.lateral_accel_m_s2 * radius)
+            limit = min(limit, math.sqrt(v_turn**2 + 2.0 * a * (s[i] - self._s_ref)))
+        # the sensor must look where the vehicle goes
+        heading = self._tangent(self._s_ref)
+        if float(np.linalg.norm(heading[:2])) > 0.2:
+            error = abs(_wrap(math.atan2(heading[1], heading[0]) - yaw_rad))
+            limit *= max(0.15, math.cos(min(error, math.pi / 2)))
+        return limit
+
+    def _tangent(self, s: float) -> NDArray[np.float64]:
+        d = self._point_at(s + 0.3) - self._point_at(s - 0.3)
+        n = float(np.linalg.norm(d))
+        return d / n if n > 1e-9 else np.zeros(3)
+
+    def _follow(
+        self, position_W: NDArray[np.float64], yaw_rad: float, dt_s: float, plan: PlanEvent | None
+    ) -> Command:
+        cfg = self.config
+        self._s_proj = self._project(position_W)
+        self._s_ref = max(self._s_ref, self._s_proj)
+        limit = self._speed_limit(yaw_rad)
+        self._v_ref = min(limit, self._v_ref + cfg.accel_m_s2 * dt_s)
+        self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + cfg.lead_m, self._s[-1])
+        target = self._point_at(self._s_ref)
+        tangent = self._tangent(self._s_ref)
+        velocity = self._v_ref * tangent
+        look = self._point_at(self._s_ref + 2.0) - position_W
+        if float(np.linalg.norm(look[:2])) > 0.5:
+            yaw = math.atan2(look[1], look[0])
+        else:
+            yaw = yaw_rad
+        return Command(target, velocity, yaw, True, plan)
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
