@@ -14,14 +14,17 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/outcrop plan datasets/scenes/outcrop_face.json --json out/demo/plan.json --plot out/demo/plan.png
-	@echo "wrote out/demo/plan.json and out/demo/plan.png"
+	rm -rf out/demo/flight
+	$(VENV)/bin/outcrop fly --out out/demo/flight --json out/demo/flight.json
+	@echo "wrote the recording and its pictures to out/demo/flight/"
 
 test: $(STAMP)
 	$(VENV)/bin/pytest -q
 
 bench: $(STAMP)
 	$(VENV)/bin/outcrop bench planners --seeds 20 --out out/bench
+	$(VENV)/bin/outcrop bench mapping --out out/bench
+	$(VENV)/bin/outcrop bench flight --seeds 20 --out out/bench
 
 clean:
 	rm -rf out .pytest_cache .mypy_cache .ruff_cache

@@ -1,7 +1,10 @@
 """The ``outcrop`` command line: one entry point with subcommands.
 
+    outcrop fly [--sim SCENE | --connect URL --synthetic-depth SCENE] [--goal X,Y,Z | --mission F]
+    outcrop sim SCENE [--port N]
     outcrop plan SCENE --json OUT [--planner …] [--clearance-m M] [--plot PNG]
-    outcrop bench planners [--seeds N] [--out DIR]
+    outcrop replay DATASET --out DIR [--goal X,Y,Z]
+    outcrop bench planners|mapping|flight [--seeds N] [--out DIR]
 
 Failures exit ≠ 0 with one line on stderr naming the reason, never a traceback for a
 user's mistake.
@@ -16,6 +19,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from flight.fly_args import add_fly_parser
+from flight.sim_command import add_sim_parser, run_sim
 from planning.ompl_planner import PLANNER_NAMES
 from planning.planner import PLANNERS
 
@@ -103,6 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--radius-m", type=float, default=0.35, metavar="R", help="vehicle radius of the plan [m]"
     )
 
+    add_sim_parser(sub)
+    add_fly_parser(sub)
     bench = sub.add_parser("bench", help="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench", required=True, metavar="WHAT")
     bp = bench_sub.add_parser(
@@ -121,6 +128,17 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="clearance beyond the vehicle radius [m]",
     )
+    bf = bench_sub.add_parser(
+        "flight",
+        help="closed-loop flights with the map unknown at take-off",
+        description="Fly the simulated vehicle (lock-step) through pillar forests, windows, "
+        "U-traps and outcrop faces with the RealSense and the Evo 64px sensor models: success, "
+        "time to goal, replans, loop latency; a table with the targets and flight.json.",
+    )
+    bf.add_argument("--seeds", type=int, default=20, help="scenes per family (default 20)")
+    bf.add_argument("--out", default="out/bench", metavar="DIR", help="output folder")
+    bf.add_argument("--families", nargs="+", metavar="F", help="only these families")
+    bf.add_argument("--sensors", nargs="+", metavar="S", help="only these sensor models")
     bm = bench_sub.add_parser(
         "mapping",
         help="OctoMap fusion speed and accuracy per sensor model",
@@ -150,6 +168,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 Path(args.dataset), Path(args.out), goal, args.resolution_m, args.clearance_m,
                 args.radius_m,
             )  # fmt: skip
+        if args.command == "sim":
+            return run_sim(args)
+        if args.command == "fly":
+            from flight.fly_command import run_fly
+
+            return run_fly(args)
+        if args.bench == "flight":
+            from flight.bench_flight import run_flight_bench
+
+            return run_flight_bench(args.seeds, Path(args.out), args.families, args.sensors)
         if args.bench == "mapping":
             from flight.bench_mapping import run_mapping_bench
 

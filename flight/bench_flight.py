@@ -1,0 +1,185 @@
+"""``outcrop bench flight``: closed-loop flights with the map unknown at take-off.
+
+For each scene family (pillar forests, walls with a window, U-traps, outcrop faces) and
+seed, and for each sensor model (RealSense D435, TeraRanger Evo 64px), the simulated PX4
+takes off under the scene's start and flies to its goal knowing only what its own sensor
+sees (``flight.lockstep``: the same runner, navigator and supervisor as ``outcrop fly``,
+the simulator stepped in simulated time, seeded gusts).  Per flight:
+
+- success: REACHED, no crash, and the smallest true distance from the vehicle centre to an
+  obstacle surface ≥ radius + clearance − 0.1 m;
+- time to goal against the straight-line distance over the cruise speed;
+- replans, fallbacks, failsafes; loop latency (frame in → set point out, wall clock).
+
+Writes ``flight.json`` (every flight) and prints a table with the targets.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
+from flight.lockstep import fly_scene_lockstep
+from flight.mission import Mission
+from flight.navigator import Navigator, NavigatorConfig
+from flight.sim_dynamics import DynamicsConfig
+from planning.scenarios import generate
+from planning.scene import scene_from_dict
+
+__all__ = ["FLIGHT_FAMILIES", "FLIGHT_SENSORS", "fly_bench_scene", "run_flight_bench"]
+
+FLIGHT_FAMILIES = ("forest", "window", "u-trap", "outcrop")
+FLIGHT_SENSORS = ("realsense-d435", "teraranger-evo-64px")
+TARGET_SUCCESS = {"realsense-d435": 0.95, "teraranger-evo-64px": 0.80}
+CLEARANCE_M = 0.5
+CRUISE_M_S = 2.0
+GUST_M_S2 = 0.2
+
+
+def fly_bench_scene(family: str, seed: int, sensor: str) -> dict:
+    """One closed-loop flight of the bench; its figures as a JSON-ready dict."""
+    scene = scene_from_dict(generate(family, seed), name=f"{family}-{seed:03d}")
+    depth = SceneDepthSensor(scene, DepthSensorConfig(model=sensor, seed=seed))
+    nav_cfg = NavigatorConfig(
+        cruise_speed_m_s=CRUISE_M_S,
+        vehicle_radius_m=scene.vehicle_radius_m,
+        clearance_m=CLEARANCE_M,
+    )
+    navigator = Navigator(scene.bounds_min_W, scene.bounds_max_W, depth.model, nav_cfg)
+    mission = Mission.to_goal(scene.goal_W, CRUISE_M_S)
+    dynamics = DynamicsConfig(gust_std_m_s2=GUST_M_S2, seed=seed)
+    t0 = time.perf_counter()
+    result, sim = asyncio.run(
+        fly_scene_lockstep(scene, depth, navigator, mission, dynamics=dynamics)
+    )
+    wall_s = time.perf_counter() - t0
+    cruise_start = result.track_W[0] if result.track_W else scene.start_W
+    straight = float(np.linalg.norm(scene.goal_W - cruise_start))
+    clearance = result.min_clearance_m
+    success = (
+        result.status == "REACHED"
+        and sim.crash is None
+        and clearance is not None
+        and clearance >= CLEARANCE_M - 0.1
+    )
+    lat = np.asarray(result.latencies_s) * 1e3
+    return {
+        "family": family,
+        "seed": seed,
+        "sensor": sensor,
+        "status": result.status,
+        "reason": result.reason,
+        "success": bool(success),
+        "crashed": sim.crash is not None,
+        "time_s": round(result.time_s, 2),
+        "time_ratio": round(result.time_s / (straight / CRUISE_M_S), 3),
+        "min_clearance_m": None if clearance is None else round(clearance, 3),
+        "replans": result.replans,
+        "fallbacks": result.fallbacks,
+        "failsafes": len(result.failsafes),
+        "latency_ms": [round(float(v), 2) for v in lat],
+        "plan_ms": [round(float(v), 2) for v in result.plan_ms],
+        "wall_s": round(wall_s, 2),
+    }
+
+
+def run_flight_bench(
+    seeds: int, out_dir: Path, families: Sequence[str] | None, sensors: Sequence[str] | None
+) -> int:
+    """Run the bench; returns 0 when it completed (whatever the figures)."""
+    fams = tuple(families) if families else FLIGHT_FAMILIES
+    sens = tuple(sensors) if sensors else FLIGHT_SENSORS
+    for name, values, known in (
+        ("family", fams, FLIGHT_FAMILIES),
+        ("sensor", sens, FLIGHT_SENSORS),
+    ):
+        bad = [v for v in values if v not in known]
+        if bad:
+            raise ValueError(f"unknown {name} {bad[0]!r}; known: {', '.join(known)}")
+    if seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {seeds}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs = []
+    bar = tqdm(
+        total=len(fams) * len(sens) * seeds, desc="bench flight", unit="flight", file=sys.stderr
+    )
+    for sensor in sens:
+        for family in fams:
+            for seed in range(seeds):
+                bar.set_postfix_str(f"{sensor} {family} {seed}")
+                runs.append(fly_bench_scene(family, seed, sensor))
+                bar.update()
+                (out_dir / "flight.json").write_text(json.dumps(runs) + "\n")
+    bar.close()
+    print(format_table(runs))
+    print(f"wrote {out_dir / 'flight.json'}")
+    return 0
+
+
+def format_table(runs: list[dict]) -> str:
+    """Per sensor and family: success, time ratio, replans, latency; then the targets."""
+    lines = [
+        f"{'sensor':22s} {'family':8s} {'success':>8s} {'crash':>5s} {'t/t0 med':>8s} "
+        f"{'t/t0 max':>8s} {'clr min':>7s} {'replans':>7s} {'lat p95':>8s}"
+    ]
+    for sensor in dict.fromkeys(r["sensor"] for r in runs):
+        for family in dict.fromkeys(r["family"] for r in runs):
+            group = [r for r in runs if r["sensor"] == sensor and r["family"] == family]
+            if group:
+                lines.append(_row(sensor, family, group))
+        group = [r for r in runs if r["sensor"] == sensor]
+        lines.append(_row(sensor, "all", group))
+    lines.append("")
+    for sensor, target in TARGET_SUCCESS.items():
+        group = [r for r in runs if r["sensor"] == sensor]
+        if group:
+            rate = np.mean([r["success"] for r in group])
+            verdict = "PASS" if rate >= target else "FAIL"
+            lines.append(f"success {sensor}: {rate:.1%} (target >= {target:.0%}) {verdict}")
+    forest = [r["time_ratio"] for r in runs if r["family"] == "forest" and r["success"]]
+    if forest:
+        worst = max(forest)
+        verdict = "PASS" if worst <= 1.3 else "FAIL"
+        lines.append(
+            f"forest time to goal / (distance / cruise): median {np.median(forest):.2f}, "
+            f"max {worst:.2f} (target <= 1.3) {verdict}"
+        )
+    plans = [v for r in runs for v in r["plan_ms"]]
+    if plans:
+        p95 = float(np.percentile(plans, 95))
+        lines.append(
+            f"replanning: p95 {p95:.1f} ms per plan over {len(plans)} plans, "
+            f"{1e3 / p95:.0f} Hz at p95 (target >= 10 Hz)"
+        )
+    lat = [v for r in runs for v in r["latency_ms"]]
+    if lat:
+        p95 = float(np.percentile(lat, 95))
+        verdict = "PASS" if p95 <= 50.0 else "FAIL"
+        lines.append(
+            f"loop latency p95: {p95:.1f} ms over {len(lat)} frames (target <= 50 ms) {verdict}"
+        )
+    return "\n".join(lines)
+
+
+def _row(sensor: str, family: str, group: list[dict]) -> str:
+    ok = [r for r in group if r["success"]]
+    ratios = [r["time_ratio"] for r in ok]
+    clr = [r["min_clearance_m"] for r in group if r["min_clearance_m"] is not None]
+    lat = [v for r in group for v in r["latency_ms"]]
+    return (
+        f"{sensor:22s} {family:8s} {len(ok):>3d}/{len(group):<4d} "
+        f"{sum(r['crashed'] for r in group):>5d} "
+        f"{np.median(ratios) if ratios else float('nan'):8.2f} "
+        f"{max(ratios) if ratios else float('nan'):8.2f} "
+        f"{min(clr) if clr else float('nan'):7.3f} "
+        f"{np.median([r['replans'] for r in group]):7.0f} "
+        f"{np.percentile(lat, 95) if lat else float('nan'):8.1f}"
+    )

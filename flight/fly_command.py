@@ -1,0 +1,238 @@
+"""``outcrop fly``: the project's main job — fly a mission with live mapping and replanning.
+
+    outcrop fly [--sim SCENE | --connect URL [--synthetic-depth SCENE]]
+                [--goal X,Y,Z | --mission FILE] [--sensor MODEL] [--out DIR] [--json OUT]
+
+- ``--sim SCENE`` (the default, with the bundled outcrop face): a simulated PX4 vehicle
+  runs in this process on UDP loopback and MAVSDK flies it, exactly as it would fly PX4;
+  the on-board depth sensor renders the scene at the vehicle's pose.  ``--lockstep``
+  drives the same simulator in simulated time without MAVSDK (fast, for quick looks).
+- ``--connect URL``: a real PX4 (SITL or aircraft) through MAVSDK; ``--synthetic-depth
+  SCENE`` renders depth from the scene at the pose the vehicle reports (PX4 SITL simulates
+  no depth camera), and the scene's bounds are the geofence.
+
+The vehicle knows nothing in advance but what its own sensor sees.  Every flight writes a
+recording (``--out``, default ``out/flight-<UTC time>``): depth frames and poses
+(TUM), ``telemetry.csv``, ``plans.jsonl``, ``events.jsonl``, ``map.bt``, ``flight.json``
+and the pictures.  Exit 0 only for REACHED; otherwise one line naming the reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import datetime
+import json
+import socket
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
+from flight.link import LinkError, VehicleLink, quiet_mavsdk_log
+from flight.mission import Mission, MissionError, load_mission
+from flight.navigator import Navigator, NavigatorConfig
+from flight.recording import FlightRecorder
+from flight.runner import Clock, FlightConfig, FlightResult, WallClock, fly_mission, print_progress
+from planning.scene import Scene, SceneError, load_scene
+
+__all__ = ["run_fly"]
+
+BUNDLED_SCENE = Path(__file__).resolve().parents[1] / "datasets" / "scenes" / "outcrop_face.json"
+WATCHDOG_S = 0.5
+
+
+@dataclass
+class _Setup:
+    scene: Scene
+    mission: Mission
+    sensor: SceneDepthSensor
+    navigator: Any
+    out_dir: Path
+    config: FlightConfig
+
+
+def run_fly(args: argparse.Namespace) -> int:
+    """Run ``outcrop fly``; return the exit code (0 only for REACHED)."""
+    try:
+        setup = _prepare(args)
+    except (SceneError, MissionError) as exc:
+        print(f"outcrop fly: {exc}", file=sys.stderr)
+        return 1
+    quiet_mavsdk_log()
+    recorder = FlightRecorder(setup.out_dir, setup.sensor.model, setup.sensor.cam2body)
+    try:
+        result = asyncio.run(_fly(args, setup, recorder))
+    except BaseException:
+        recorder.abort()
+        raise
+    result.recording = str(setup.out_dir)
+    summary = result.to_json()
+    boxes = setup.navigator.extractor.boxes() if hasattr(setup.navigator, "extractor") else None
+    lo = boxes.lo_W if boxes is not None else np.zeros((0, 3))
+    hi = boxes.hi_W if boxes is not None else np.zeros((0, 3))
+    occupancy = getattr(setup.navigator, "occupancy", None)
+    if occupancy is None:  # the reactive mode keeps no map: an empty one is recorded
+        from mapping.occupancy import MappingConfig, OccupancyMap
+
+        occupancy = OccupancyMap(MappingConfig())
+    recorder.finish(summary, occupancy, lo, hi, setup.mission.waypoints_W)
+    if args.json:
+        from flight.cli import write_json
+
+        write_json(summary, args.json)
+    print(json.dumps(summary))
+    if result.status != "REACHED":
+        print(f"outcrop fly: {result.status}: {result.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _prepare(args: argparse.Namespace) -> _Setup:
+    if args.connect is None and args.synthetic_depth is not None:
+        raise MissionError(
+            "--synthetic-depth goes with --connect (with --sim the scene is the sim's)"
+        )
+    if args.connect is not None and args.synthetic_depth is None:
+        raise MissionError(
+            "--connect needs --synthetic-depth SCENE: no live depth sensor is "
+            "wired into outcrop fly yet"
+        )
+    scene_path = args.synthetic_depth if args.connect else (args.sim or BUNDLED_SCENE)
+    scene = load_scene(scene_path)
+    if args.mission:
+        mission = load_mission(args.mission)
+    else:
+        from flight.cli import parse_point
+
+        try:
+            goal = np.array(parse_point(args.goal, "--goal")) if args.goal else scene.goal_W
+        except ValueError as exc:
+            raise MissionError(str(exc)) from None
+        mission = Mission.to_goal(goal, args.cruise_m_s)
+    model = args.sensor or (
+        "teraranger-evo-60m" if mission.strategy == "sidestep" else "realsense-d435"
+    )
+    sensor = SceneDepthSensor(scene, DepthSensorConfig(model=model, seed=args.seed))
+    navigator = _navigator(scene, mission, sensor, args.clearance_m)
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H-%M-%S")
+    out_dir = Path(args.out) if args.out else Path("out") / f"flight-{stamp}"
+    if out_dir.exists() and any(out_dir.iterdir()):
+        raise MissionError(f"--out {out_dir}: exists and is not empty; refusing to overwrite")
+    return _Setup(
+        scene, mission, sensor, navigator, out_dir, FlightConfig(timeout_s=args.timeout_s)
+    )
+
+
+def _navigator(scene: Scene, mission: Mission, sensor: SceneDepthSensor, clearance_m: float) -> Any:
+    config = NavigatorConfig(
+        cruise_speed_m_s=mission.cruise_speed_m_s,
+        vehicle_radius_m=scene.vehicle_radius_m,
+        clearance_m=clearance_m,
+    )
+    if mission.strategy == "sidestep":
+        from flight.sidestep import SidestepNavigator
+
+        return SidestepNavigator(
+            scene.bounds_min_W,
+            scene.bounds_max_W,
+            sensor.model,
+            mission.sidestep,
+            mission.cruise_speed_m_s,
+            scene.vehicle_radius_m,
+            clearance_m,
+        )
+    return Navigator(scene.bounds_min_W, scene.bounds_max_W, sensor.model, config)
+
+
+async def _fly(args: argparse.Namespace, s: _Setup, recorder: FlightRecorder) -> FlightResult:
+    from flight.lockstep import fly_scene_lockstep, scene_clearance, sim_config_for, sim_crash_probe
+    from flight.sim_dynamics import DynamicsConfig
+    from flight.sim_vehicle import SimVehicle
+
+    scene = s.scene
+    dynamics = DynamicsConfig(gust_std_m_s2=args.gust_m_s2, seed=args.seed)
+    if args.lockstep:
+        result, _ = await fly_scene_lockstep(
+            scene,
+            s.sensor,
+            s.navigator,
+            s.mission,
+            s.config,
+            recorder=recorder,
+            progress=print_progress,
+            dynamics=dynamics,
+        )
+        return result
+    if args.connect:
+        try:
+            link = await VehicleLink.connect(args.connect, args.connect_timeout_s)
+        except LinkError as exc:
+            return FlightResult("LINK_LOST", str(exc))
+
+        return await _fly_link(link, s, recorder, scene_clearance(scene), None, WallClock())
+    config = sim_config_for(scene, True, _free_udp_port(), dynamics=dynamics)
+    with SimVehicle(config, signed_distance=scene.geometry.signed_distance) as sim:
+        sim.start(args.time_scale)
+        url = f"udpin://127.0.0.1:{config.gcs_port}"
+        try:
+            link = await VehicleLink.connect(url, args.connect_timeout_s)
+        except LinkError as exc:
+            return FlightResult("LINK_LOST", str(exc))
+        clock = _SimClock(sim, args.time_scale)
+        return await _fly_link(
+            link, s, recorder, scene_clearance(scene), sim_crash_probe(sim), clock
+        )
+
+
+async def _fly_link(
+    link: VehicleLink,
+    s: _Setup,
+    recorder: FlightRecorder,
+    probe: Any,
+    crash: Any,
+    clock: Clock,
+) -> FlightResult:
+    def tick(_now_s: float) -> None:  # the watchdog runs from the first offboard tick on
+        if link.watchdog_running:
+            link.feed()
+        else:
+            link.start_watchdog(WATCHDOG_S)
+
+    try:
+        return await fly_mission(
+            link,
+            clock,
+            s.sensor,
+            s.navigator,
+            s.mission,
+            s.config,
+            recorder=recorder,
+            clearance_probe=probe,
+            crash_probe=crash,
+            tick_hook=tick,
+        )
+    finally:
+        await link.close()
+
+
+class _SimClock:
+    """The in-process simulator's time, waited on in wall-clock time (``time_scale``)."""
+
+    def __init__(self, sim: Any, time_scale: float) -> None:
+        self.sim, self.time_scale = sim, time_scale
+
+    def now(self) -> float:
+        return float(self.sim.time_s)
+
+    async def sleep_until(self, time_s: float) -> None:
+        await asyncio.sleep(max(0.0, (time_s - self.sim.time_s) / self.time_scale))
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
