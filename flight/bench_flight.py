@@ -8,7 +8,8 @@ the simulator stepped in simulated time, seeded gusts).  Per flight:
 
 - success: REACHED, no crash, and the smallest true distance from the vehicle centre to an
   obstacle surface ≥ radius + clearance − 0.1 m;
-- time to goal against the straight-line distance over the cruise speed;
+- time to goal against the straight-line distance over the cruise speed flown (2 m/s; the
+  navigator holds a narrow sensor such as the Evo 64px to 1 m/s);
 - replans, fallbacks, failsafes; loop latency (frame in → set point out, wall clock).
 
 Writes ``flight.json`` (every flight) and prints a table with the targets.
@@ -80,7 +81,8 @@ def fly_bench_scene(family: str, seed: int, sensor: str) -> dict:
         "success": bool(success),
         "crashed": sim.crash is not None,
         "time_s": round(result.time_s, 2),
-        "time_ratio": round(result.time_s / (straight / CRUISE_M_S), 3),
+        "cruise_m_s": navigator.cruise_speed_m_s,
+        "time_ratio": round(result.time_s / (straight / navigator.cruise_speed_m_s), 3),
         "min_clearance_m": None if clearance is None else round(clearance, 3),
         "replans": result.replans,
         "fallbacks": result.fallbacks,

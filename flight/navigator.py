@@ -67,6 +67,14 @@ class NavigatorConfig:
         Boxes within this distance of the vehicle are planned around [m].
     stop_margin_m : float
         Distance short of the sensor's range at which the vehicle must be able to stop [m].
+    narrow_fov_deg, narrow_speed_m_s, narrow_extra_clearance_m : float
+        A sensor whose horizontal field of view is below ``narrow_fov_deg`` (the Evo 64px:
+        15°) sees too little of the corridor ahead: the vehicle flies at most
+        ``narrow_speed_m_s``, plans with ``narrow_extra_clearance_m`` more clearance (it
+        sees obstacles late, and partly), goes around obstacles before it tries over or
+        under (it barely sees above and below), and sweeps its yaw to widen what it sees.
+    scan_amplitude_deg, scan_period_s : float
+        That sweep: yaw = heading + amplitude · sin(2π t / period) (narrow sensors only).
     """
 
     cruise_speed_m_s: float = 2.0
@@ -80,6 +88,11 @@ class NavigatorConfig:
     refresh_s: float = 1.0
     local_radius_m: float = 15.0
     stop_margin_m: float = 1.5
+    narrow_fov_deg: float = 30.0
+    narrow_speed_m_s: float = 1.0
+    narrow_extra_clearance_m: float = 0.15
+    scan_amplitude_deg: float = 40.0
+    scan_period_s: float = 3.0
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -142,7 +155,20 @@ class Navigator:
         self.bounds_min_W = np.asarray(bounds_min_W, dtype=np.float64).reshape(3)
         self.bounds_max_W = np.asarray(bounds_max_W, dtype=np.float64).reshape(3)
         self.sensor = sensor
-        self.planner = replace(planner or PlannerConfig(), clearance_m=cfg.clearance_m)
+        intr = sensor.intrinsics
+        hfov_deg = math.degrees(2.0 * math.atan(intr.width / (2.0 * intr.fx)))
+        self.is_narrow = hfov_deg < cfg.narrow_fov_deg
+        self.clearance_m = cfg.clearance_m + (
+            cfg.narrow_extra_clearance_m if self.is_narrow else 0.0
+        )
+        """The clearance planned with [m]: more for a narrow sensor, which sees obstacles late."""
+        self.cruise_speed_m_s = (
+            min(cfg.cruise_speed_m_s, cfg.narrow_speed_m_s)
+            if self.is_narrow
+            else cfg.cruise_speed_m_s
+        )
+        """The speed flown where nothing else limits it [m/s]."""
+        self.planner = replace(planner or PlannerConfig(), clearance_m=self.clearance_m)
         self.occupancy = OccupancyMap(
             MappingConfig(resolution_m=cfg.map_resolution_m, max_range_m=sensor.max_range_m)
         )
@@ -156,7 +182,8 @@ class Navigator:
         self._s_ref = 0.0
         self._s_proj = 0.0
         self._v_ref = 0.0
-        self._path_clearance_m = cfg.clearance_m
+        self._heading = 0.0
+        self._path_clearance_m = self.clearance_m
         self._last_plan_s = -math.inf
         self._map_changed = False
         self._field: SigmoidField | None = None
@@ -199,26 +226,34 @@ class Navigator:
             raise RuntimeError("Navigator.update before set_goal")
         plan = self._maybe_replan(now_s, position_W)
         if len(self.path_W) < 2:
-            return Command(position_W.copy(), np.zeros(3), yaw_rad, False, plan)
-        return self._follow(position_W, yaw_rad, dt_s, plan)
+            return Command(position_W.copy(), np.zeros(3), self._scan(now_s, yaw_rad), False, plan)
+        return self._follow(now_s, position_W, yaw_rad, dt_s, plan)
 
     def distance_to_goal(self, position_W: NDArray[np.float64]) -> float:
         assert self.goal_W is not None
         return float(np.linalg.norm(self.goal_W - position_W))
 
     # ------------------------------------------------------------------ planning
-    def _local_field(self, position_W: NDArray[np.float64]) -> tuple[BoxProblem, SigmoidField]:
+    def _local_field(
+        self, position_W: NDArray[np.float64], extrude: bool = False
+    ) -> tuple[BoxProblem, SigmoidField]:
+        """The planning problem and field of the boxes near the vehicle; ``extrude`` makes
+        every box span the bounds' whole height (plans that go around, never over or
+        under: what a sensor with a narrow vertical view can check)."""
         assert self.goal_W is not None
         cfg = self.config
         boxes = self.extractor.boxes(centre_W=position_W, radius_m=cfg.local_radius_m)
-        reach = cfg.vehicle_radius_m + cfg.clearance_m + 1.0
+        lo, hi = boxes.lo_W.copy(), boxes.hi_W.copy()
+        if extrude:
+            lo[:, 2], hi[:, 2] = self.bounds_min_W[2], self.bounds_max_W[2]
+        reach = cfg.vehicle_radius_m + self.clearance_m + 1.0
         problem = BoxProblem(
             self.bounds_min_W,
             self.bounds_max_W,
             position_W.copy(),
             self.goal_W,
             cfg.vehicle_radius_m,
-            BoxGeometry(boxes.lo_W, boxes.hi_W, reach),
+            BoxGeometry(lo, hi, reach),
         )
         return problem, build_field(problem, self.planner)
 
@@ -257,8 +292,13 @@ class Navigator:
         cfg = self.config
         t0 = time.perf_counter()
         problem = replace(self._problem, start_W=position_W.copy(), goal_W=self.goal_W)
-        outcome = plan_scene(problem, self.planner, self._field)
-        clearance = cfg.clearance_m
+        outcome = None
+        if self.is_narrow:  # around first: the sensor barely sees above and below
+            flat, flat_field = self._local_field(position_W, extrude=True)
+            outcome = plan_scene(flat, self.planner, flat_field)
+        if outcome is None or not outcome.is_success:
+            outcome = plan_scene(problem, self.planner, self._field)
+        clearance = self.clearance_m
         if outcome.result.status == PlanStatus.START_IN_COLLISION:
             # too close already (an obstacle seen late): leave with what clearance there is
             d = problem.geometry.nearest_distance(position_W) - cfg.vehicle_radius_m
@@ -266,15 +306,24 @@ class Navigator:
             reduced = replace(self.planner, clearance_m=clearance)
             outcome = plan_scene(problem, reduced, build_field(problem, reduced))
         result = outcome.result
+        reason = result.reason
         self._last_plan_s = now_s
         self.n_plans += 1
         if result.fallback is not None:
             self.n_fallbacks += 1
         if outcome.is_success:
             self._set_path(result.path_W, clearance)
+        elif (
+            result.status == PlanStatus.START_IN_COLLISION or not outcome.metrics.is_collision_free
+        ):
+            # even that failed: back away from the nearest obstacle, then plan again
+            self._set_path(self._escape_path(problem.geometry, position_W), 0.0)
+            reason = f"{reason or 'the path touches the map'}; backing away"
         elif trigger == "blocked" or trigger == "no path":
             self.path_W = np.zeros((0, 3))  # the old path is unsafe: none until one is found
             self._s = np.zeros(0)
+        if result.is_exact and not outcome.is_success and reason is None:
+            reason = f"the path passes {outcome.metrics.min_clearance_m:.2f} m from the map"
         return PlanEvent(
             now_s,
             position_W.copy(),
@@ -283,9 +332,27 @@ class Navigator:
             result.status.value,
             result.fallback,
             (time.perf_counter() - t0) * 1e3,
-            result.reason,
+            reason,
             trigger,
         )
+
+    def _escape_path(self, geometry: BoxGeometry, position_W: NDArray[np.float64]) -> NDArray:
+        """A short straight path directly away from the nearest box, to where the vehicle
+        keeps radius + clearance (the distance's gradient, by central differences)."""
+        cfg = self.config
+        h = 0.05
+        grad = np.array(
+            [
+                geometry.nearest_distance(position_W + h * e)
+                - geometry.nearest_distance(position_W - h * e)
+                for e in np.eye(3)
+            ]
+        )
+        n = float(np.linalg.norm(grad))
+        away = grad / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
+        need = cfg.vehicle_radius_m + self.clearance_m - geometry.nearest_distance(position_W)
+        target = np.clip(position_W + away * max(need, 0.2), self.bounds_min_W, self.bounds_max_W)
+        return np.vstack([position_W, target])
 
     def _set_path(self, path_W: NDArray[np.float64], clearance_m: float) -> None:
         self.path_W = path_W
@@ -322,7 +389,12 @@ class Navigator:
         cfg = self.config
         s_end = float(self._s[-1])
         a = cfg.accel_m_s2
-        limit = min(cfg.cruise_speed_m_s, math.sqrt(2.0 * a * max(s_end - self._s_ref, 0.0)))
+        cruise = (
+            min(cfg.cruise_speed_m_s, cfg.narrow_speed_m_s)
+            if self.is_narrow
+            else cfg.cruise_speed_m_s
+        )
+        limit = min(cruise, math.sqrt(2.0 * a * max(s_end - self._s_ref, 0.0)))
         sensing = max(self.sensor.max_range_m - cfg.stop_margin_m, 0.5)
         limit = min(limit, math.sqrt(2.0 * a * sensing))
         # turns ahead: v_i <= sqrt(a_lat / curvature_i), reachable by braking from here
@@ -343,6 +415,8 @@ class Navigator:
         heading = self._tangent(self._s_ref)
         if float(np.linalg.norm(heading[:2])) > 0.2:
             error = abs(_wrap(math.atan2(heading[1], heading[0]) - yaw_rad))
+            if self.is_narrow:  # the sweep looks that far to either side anyway
+                error = max(0.0, error - math.radians(cfg.scan_amplitude_deg))
             limit *= max(0.15, math.cos(min(error, math.pi / 2)))
         return limit
 
@@ -351,8 +425,23 @@ class Navigator:
         n = float(np.linalg.norm(d))
         return d / n if n > 1e-9 else np.zeros(3)
 
+    def _scan(self, now_s: float, heading_rad: float) -> float:
+        """The yaw set point about ``heading_rad``: swept for a narrow sensor."""
+        if not self.is_narrow:
+            return heading_rad
+        cfg = self.config
+        sweep = math.radians(cfg.scan_amplitude_deg) * math.sin(
+            2.0 * math.pi * now_s / cfg.scan_period_s
+        )
+        return _wrap(heading_rad + sweep)
+
     def _follow(
-        self, position_W: NDArray[np.float64], yaw_rad: float, dt_s: float, plan: PlanEvent | None
+        self,
+        now_s: float,
+        position_W: NDArray[np.float64],
+        yaw_rad: float,
+        dt_s: float,
+        plan: PlanEvent | None,
     ) -> Command:
         cfg = self.config
         self._s_proj = self._project(position_W)
@@ -365,10 +454,8 @@ class Navigator:
         velocity = self._v_ref * tangent
         look = self._point_at(self._s_ref + 2.0) - position_W
         if float(np.linalg.norm(look[:2])) > 0.5:
-            yaw = math.atan2(look[1], look[0])
-        else:
-            yaw = yaw_rad
-        return Command(target, velocity, yaw, True, plan)
+            self._heading = math.atan2(look[1], look[0])
+        return Command(target, velocity, self._scan(now_s, self._heading), True, plan)
 
 
 def _wrap(angle_rad: float) -> float:

@@ -68,6 +68,7 @@ class Strategy(Protocol):
     bounds_max_W: NDArray[np.float64]
     n_plans: int
     n_fallbacks: int
+    cruise_speed_m_s: float
 
     @property
     def config(self) -> StrategyConfig: ...
@@ -132,7 +133,7 @@ class FlightConfig:
         Longest waits for the vehicle [s].
     timeout_s : float or None
         Longest mission time after take-off [s]; None: 30 s + 3 × the legs' length over
-        the cruise speed.
+        the strategy's cruise speed.
     land_at_end : bool
         Land at the last waypoint (else hover there).
     """
@@ -336,7 +337,7 @@ class _Run:
             return self.cfg.timeout_s
         points = np.vstack([start_W, self.legs])
         length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-        return 30.0 + 3.0 * length / self.mission.cruise_speed_m_s
+        return 30.0 + 3.0 * length / self.nav.cruise_speed_m_s
 
     async def _cruise(self, state: VehicleTelemetry) -> None:
         r, cfg, nav, clock = self.result, self.cfg, self.nav, self.clock

@@ -127,6 +127,7 @@ class SidestepNavigator:
         self.sensor = sensor
         self.sidestep = config
         self.config = SidestepNavigatorConfig(cruise_speed_m_s, vehicle_radius_m, clearance_m)
+        self.cruise_speed_m_s = cruise_speed_m_s
         self.range_m = math.inf
         self.reading_s = -math.inf
         self.goal_W: NDArray[np.float64] | None = None
