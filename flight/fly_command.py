@@ -79,7 +79,8 @@ def run_fly(args: argparse.Namespace) -> int:
         from mapping.occupancy import MappingConfig, OccupancyMap
 
         occupancy = OccupancyMap(MappingConfig())
-    recorder.finish(summary, occupancy, lo, hi, setup.mission.waypoints_W)
+    legs = result.legs_W if len(result.legs_W) else setup.mission.waypoints_W
+    recorder.finish(summary, occupancy, lo, hi, legs)
     if args.json:
         from flight.cli import write_json
 

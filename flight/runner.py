@@ -163,6 +163,7 @@ class FlightResult:
     recording: str | None = None
     latencies_s: list[float] = field(default_factory=list)
     plan_ms: list[float] = field(default_factory=list)
+    legs_W: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
     track_W: list[NDArray[np.float64]] = field(default_factory=list)
 
     def to_json(self) -> dict:
@@ -296,6 +297,7 @@ class _Run:
         state = await v.telemetry()
         self.home_W = np.asarray(state.position_W, dtype=np.float64).copy()
         self.legs = self.mission.legs(self.home_W)
+        self.result.legs_W = self.legs
         refusal = self._refusal(self.legs)
         if refusal is not None:
             self.result.status, self.result.reason = "REFUSED", refusal

@@ -227,3 +227,26 @@ def test_goal_in_an_obstacle_refused_before_take_off(tmp_path: Path, hop_scene: 
     assert summary["status"] == "REFUSED" and "inside an obstacle" in summary["reason"]
     assert "arming" not in run.stderr
     np.testing.assert_equal(json.loads((tmp_path / "r" / "flight.json").read_text()), summary)
+
+
+def test_thesis_sidestep_mission_from_the_command_line(tmp_path: Path) -> None:
+    from flight.recording import read_telemetry
+
+    out = tmp_path / "r"
+    run = outcrop(
+        "fly",
+        "--sim",
+        "datasets/scenes/thesis_field_test.json",
+        "--mission",
+        "datasets/missions/thesis_sidestep.json",
+        "--lockstep",
+        "--out",
+        str(out),
+    )
+    assert run.returncode == 0, run.stderr[-1000:]
+    summary = json.loads(run.stdout)
+    assert summary["status"] == "REACHED" and summary["replans"] >= 1  # sidesteps
+    log = read_telemetry(out / "telemetry.csv")
+    beside = np.abs(log.position_W[:, 0] - 5.5) < 0.3
+    assert np.all(log.position_W[beside, 1] > 1.8)  # passed the sheet on its left
+    assert json.loads((out / "sensor.json").read_text())["model"] == "teraranger-evo-60m"

@@ -1,0 +1,86 @@
+"""The navigator on its own: live map → plan → set points, with hand-made depth frames."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, body_to_world
+from flight.navigator import Navigator, NavigatorConfig
+from perception.frame import SENSORS, DepthFrame
+
+LO, HI = np.array([-5.0, -10.0, 0.0]), np.array([20.0, 10.0, 8.0])
+HERE = np.array([0.0, 0.0, 2.0])
+
+
+def wall_frame(distance_m: float, model: str = "realsense-d435", t: float = 0.0) -> DepthFrame:
+    """A flat wall ``distance_m`` ahead (east) of a vehicle at HERE facing east."""
+    sensor = DepthSensorConfig(model=model).sensor()
+    i = sensor.intrinsics
+    depth = np.full((i.height, i.width), distance_m, dtype=np.float32)
+    cam2world = body_to_world(HERE, 0.0, 0.0, 0.0) @ FORWARD_CAM2BODY
+    return DepthFrame(depth, i, cam2world, t, sensor.name)
+
+
+def navigator(model: str = "realsense-d435") -> Navigator:
+    sensor = DepthSensorConfig(model=model).sensor()
+    return Navigator(LO, HI, sensor, NavigatorConfig(vehicle_radius_m=0.35, clearance_m=0.5))
+
+
+def test_wide_and_narrow_sensors() -> None:
+    wide, narrow = navigator(), navigator("teraranger-evo-64px")
+    assert not wide.is_narrow and wide.cruise_speed_m_s == 2.0 and wide.clearance_m == 0.5
+    assert narrow.is_narrow and narrow.cruise_speed_m_s == 1.0
+    assert math.isclose(narrow.clearance_m, 0.65)
+    assert SENSORS["teraranger-evo-64px"].intrinsics.width == 8
+
+
+def test_plans_around_a_wall_it_sees_and_speeds_up_along_the_path() -> None:
+    nav = navigator()
+    nav.fuse(wall_frame(4.0))
+    assert nav.extractor.n_boxes > 0
+    nav.set_goal([10.0, 0.0, 2.0])
+    first = nav.update(0.0, HERE, np.zeros(3), 0.0, 0.05)
+    assert first.path_ok and first.plan is not None and first.plan.status == "EXACT"
+    assert first.plan.trigger == "no path"
+    path = nav.path_W
+    assert np.linalg.norm(path[-1] - [10.0, 0.0, 2.0]) < 1e-6
+    # the wall is 4 m ahead: the path leaves the straight line to pass it
+    assert np.max(np.abs(path[:, 1:] - HERE[1:]).sum(axis=1)) > 1.0
+    speeds = []
+    for k in range(1, 20):
+        cmd = nav.update(0.05 * k, HERE, np.zeros(3), 0.0, 0.05)
+        speeds.append(float(np.linalg.norm(cmd.velocity_W)))
+    assert speeds[0] < speeds[-1] <= 2.0  # accelerates at most at accel_m_s2
+    assert speeds[0] <= 2.0 * 0.05 * 2 + 1e-9
+
+
+def test_a_new_obstacle_across_the_path_triggers_a_replan() -> None:
+    nav = navigator()
+    nav.set_goal([10.0, 0.0, 2.0])
+    assert nav.update(0.0, HERE, np.zeros(3), 0.0, 0.05).plan is not None  # straight line
+    assert nav.update(0.05, HERE, np.zeros(3), 0.0, 0.05).plan is None  # nothing new
+    nav.fuse(wall_frame(4.0, t=0.1))
+    cmd = nav.update(0.1, HERE, np.zeros(3), 0.0, 0.05)
+    assert cmd.plan is not None and cmd.plan.trigger == "blocked"
+
+
+def test_too_close_to_plan_backs_away() -> None:
+    nav = navigator()
+    nav.fuse(wall_frame(0.5))  # the wall's face is 0.5 m ahead: closer than radius + clearance
+    nav.set_goal([10.0, 0.0, 2.0])
+    cmd = nav.update(0.0, HERE, np.zeros(3), 0.0, 0.05)
+    assert cmd.plan is not None and "backing away" in (cmd.plan.reason or "")
+    assert nav.path_W[-1][0] < HERE[0] - 0.2  # away from the wall, westward
+
+
+def test_a_narrow_sensor_sweeps_its_yaw() -> None:
+    nav = navigator("teraranger-evo-64px")
+    nav.set_goal([10.0, 0.0, 2.0])
+    yaws = [nav.update(0.05 * k, HERE, np.zeros(3), 0.0, 0.05).yaw_rad for k in range(60)]
+    assert max(yaws) > math.radians(35) and min(yaws) < -math.radians(35)
+    wide = navigator()
+    wide.set_goal([10.0, 0.0, 2.0])
+    yaws = [wide.update(0.05 * k, HERE, np.zeros(3), 0.0, 0.05).yaw_rad for k in range(60)]
+    assert max(abs(y) for y in yaws) < 1e-6  # the wide sensor looks along the path
