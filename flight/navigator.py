@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mapping.extract import ExtractionConfig, ObstacleExtractor
-from mapping.occupancy import MappingConfig, OccupancyMap
+from mapping.occupancy import MappingConfig, Occupancy, OccupancyMap
 from perception.filters import DepthFilterConfig, filter_depth
 from perception.frame import DepthFrame, SensorModel
 from planning.box_geometry import BoxGeometry, BoxProblem
@@ -75,6 +75,10 @@ class NavigatorConfig:
         under (it barely sees above and below), and sweeps its yaw to widen what it sees.
     scan_amplitude_deg, scan_period_s : float
         That sweep: yaw = heading + amplitude · sin(2π t / period) (narrow sensors only).
+    look_ahead_m, crawl_speed_m_s : float
+        Narrow sensors only: the path up to ``look_ahead_m`` ahead must have been seen
+        free for the vehicle to fly faster than it can stop before the first unseen point
+        of it (never slower than ``crawl_speed_m_s``); the sensor turns to that point.
     """
 
     cruise_speed_m_s: float = 2.0
@@ -93,6 +97,8 @@ class NavigatorConfig:
     narrow_extra_clearance_m: float = 0.15
     scan_amplitude_deg: float = 40.0
     scan_period_s: float = 3.0
+    look_ahead_m: float = 3.0
+    crawl_speed_m_s: float = 0.25
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -173,6 +179,7 @@ class Navigator:
             MappingConfig(resolution_m=cfg.map_resolution_m, max_range_m=sensor.max_range_m)
         )
         self.extractor = ObstacleExtractor(self.occupancy, ExtractionConfig(unknown="free"))
+        self._seen = OccupancyMap(self.occupancy.config) if self.is_narrow else None
         self.filters = DepthFilterConfig(
             min_range_m=sensor.min_range_m, max_range_m=sensor.max_range_m
         )
@@ -183,6 +190,7 @@ class Navigator:
         self._s_proj = 0.0
         self._v_ref = 0.0
         self._heading = 0.0
+        self._unseen_W: NDArray[np.float64] | None = None
         self._path_clearance_m = self.clearance_m
         self._last_plan_s = -math.inf
         self._map_changed = False
@@ -194,12 +202,26 @@ class Navigator:
 
     # ------------------------------------------------------------------ sense → map
     def fuse(self, frame: DepthFrame) -> None:
-        """Filter one frame, insert it into the map, re-merge the boxes it changed."""
-        filtered = replace(frame, depth_m=filter_depth(frame.depth_m, self.filters))
-        points = filtered.points_W(self.sensor.min_range_m, self.sensor.max_range_m)
+        """Filter one frame, insert it into the map, re-merge the boxes it changed.
+
+        A narrow sensor's frame also goes into a second map of what has been looked at,
+        where a pixel without a reading (nothing within range) counts as free space up to
+        the range, so that the look-ahead can tell space seen free from space never looked
+        at.  Those rays stay out of the obstacle map: passing close to an obstacle's edge
+        they would wear its voxels away.
+        """
+        depth = filter_depth(frame.depth_m, self.filters)
+        points = replace(frame, depth_m=depth).points_W(
+            self.sensor.min_range_m, self.sensor.max_range_m
+        )
         report = self.occupancy.insert_points(points, frame.origin_W)
         if self.extractor.update(report.changed):
             self._map_changed = True
+        if self._seen is not None:
+            beyond = np.float32(self.sensor.max_range_m + 1.0)
+            looked = np.where(np.isfinite(depth) & (depth > 0), depth, beyond).astype(np.float32)
+            rays = replace(frame, depth_m=looked).points_W(self.sensor.min_range_m, math.inf)
+            self._seen.insert_points(rays, frame.origin_W)
         self.n_frames += 1
 
     # ------------------------------------------------------------------ plan → act
@@ -411,6 +433,9 @@ class Navigator:
             radius = 0.5 * min(nu, nw) / max(math.tan(turn / 2.0), 1e-6)
             v_turn = math.sqrt(cfg.lateral_accel_m_s2 * radius)
             limit = min(limit, math.sqrt(v_turn**2 + 2.0 * a * (s[i] - self._s_ref)))
+        if self.is_narrow:  # only as fast as the seen-free path ahead allows stopping
+            seen = self._seen_free_ahead_m()
+            limit = min(limit, max(cfg.crawl_speed_m_s, math.sqrt(2.0 * a * max(seen - 0.5, 0.0))))
         # the sensor must look where the vehicle goes
         heading = self._tangent(self._s_ref)
         if float(np.linalg.norm(heading[:2])) > 0.2:
@@ -419,6 +444,21 @@ class Navigator:
                 error = max(0.0, error - math.radians(cfg.scan_amplitude_deg))
             limit *= max(0.15, math.cos(min(error, math.pi / 2)))
         return limit
+
+    def _seen_free_ahead_m(self) -> float:
+        """Path length from the vehicle to the first point of the path the map has not
+        seen free (up to ``look_ahead_m``); also remembers where that point is."""
+        cfg = self.config
+        offsets = np.arange(0.0, cfg.look_ahead_m + 1e-9, 0.5 * cfg.map_resolution_m)
+        points = np.array([self._point_at(self._s_proj + d) for d in offsets])
+        assert self._seen is not None
+        unknown = self._seen.query(points) == int(Occupancy.UNKNOWN)
+        if not np.any(unknown):
+            self._unseen_W = None
+            return cfg.look_ahead_m
+        i = int(np.argmax(unknown))
+        self._unseen_W = points[i]
+        return float(offsets[i])
 
     def _tangent(self, s: float) -> NDArray[np.float64]:
         d = self._point_at(s + 0.3) - self._point_at(s - 0.3)
@@ -455,7 +495,12 @@ class Navigator:
         look = self._point_at(self._s_ref + 2.0) - position_W
         if float(np.linalg.norm(look[:2])) > 0.5:
             self._heading = math.atan2(look[1], look[0])
-        return Command(target, velocity, self._scan(now_s, self._heading), True, plan)
+        yaw = self._scan(now_s, self._heading)
+        if self.is_narrow and self._unseen_W is not None:  # look at the unseen path first
+            to_unseen = self._unseen_W - position_W
+            if float(np.linalg.norm(to_unseen[:2])) > 0.3:
+                yaw = math.atan2(to_unseen[1], to_unseen[0])
+        return Command(target, velocity, yaw, True, plan)
 
 
 def _wrap(angle_rad: float) -> float:

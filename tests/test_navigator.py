@@ -32,7 +32,7 @@ def test_wide_and_narrow_sensors() -> None:
     wide, narrow = navigator(), navigator("teraranger-evo-64px")
     assert not wide.is_narrow and wide.cruise_speed_m_s == 2.0 and wide.clearance_m == 0.5
     assert narrow.is_narrow and narrow.cruise_speed_m_s == 1.0
-    assert math.isclose(narrow.clearance_m, 0.65)
+    assert math.isclose(narrow.clearance_m, 0.5 + narrow.config.narrow_extra_clearance_m)
     assert SENSORS["teraranger-evo-64px"].intrinsics.width == 8
 
 
