@@ -53,7 +53,11 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
         "strategy uses teraranger-evo-60m)",
     )
     fly.add_argument(
-        "--cruise-m-s", type=float, default=2.0, metavar="V", help="cruise speed [m/s] (default 2)"
+        "--cruise-m-s",
+        type=float,
+        default=None,
+        metavar="V",
+        help="with --goal: cruise speed [m/s] (default 2; a mission file has its own)",
     )
     fly.add_argument(
         "--clearance-m",

@@ -85,7 +85,8 @@ def run_fly(args: argparse.Namespace) -> int:
         from flight.cli import write_json
 
         write_json(summary, args.json)
-    print(json.dumps(summary))
+    if args.json != "-":
+        print(json.dumps(summary))
     if result.status != "REACHED":
         print(f"outcrop fly: {result.status}: {result.reason}", file=sys.stderr)
         return 1
@@ -105,6 +106,10 @@ def _prepare(args: argparse.Namespace) -> _Setup:
     scene_path = args.synthetic_depth if args.connect else (args.sim or BUNDLED_SCENE)
     scene = load_scene(scene_path)
     if args.mission:
+        if args.cruise_m_s is not None:
+            raise MissionError(
+                "--cruise-m-s goes with --goal; a mission file sets cruise_speed_m_s"
+            )
         mission = load_mission(args.mission)
     else:
         from flight.cli import parse_point
@@ -113,7 +118,7 @@ def _prepare(args: argparse.Namespace) -> _Setup:
             goal = np.array(parse_point(args.goal, "--goal")) if args.goal else scene.goal_W
         except ValueError as exc:
             raise MissionError(str(exc)) from None
-        mission = Mission.to_goal(goal, args.cruise_m_s)
+        mission = Mission.to_goal(goal, 2.0 if args.cruise_m_s is None else args.cruise_m_s)
     model = args.sensor or (
         "teraranger-evo-60m" if mission.strategy == "sidestep" else "realsense-d435"
     )

@@ -201,6 +201,11 @@ def test_a_url_nobody_answers_is_link_lost_in_one_line(tmp_path: Path, hop_scene
         (["--sim", "nope.json"], "nope.json"),
         (["--synthetic-depth", "x.json"], "--synthetic-depth goes with --connect"),
         (["--connect", "udpin://127.0.0.1:1"], "--connect needs --synthetic-depth"),
+        (
+            ["--mission", "datasets/missions/thesis_sidestep.json", "--cruise-m-s", "3"],
+            "--cruise-m-s goes with --goal",
+        ),
+        (["--cruise-m-s", "0"], "cruise_speed_m_s"),
     ],
 )
 def test_bad_arguments_exit_with_one_line(tmp_path: Path, args: list[str], message: str) -> None:
