@@ -3,8 +3,8 @@
 Modules:
 
 - command line: ``cli`` (the entry point), ``fly_args`` / ``fly_command`` (``outcrop fly``),
-  ``sim_command`` (``outcrop sim``), ``plan_command``, ``replay``, ``bench_mapping``,
-  ``bench_flight``;
+  ``sim_command`` (``outcrop sim``), ``plan_command``, ``replay``, ``bench_mapping`` (with
+  ``bench_mapping_cases`` / ``bench_mapping_report``), ``bench_flight``;
 - the vehicle: ``ned`` (ENU ↔ NED, the only place NED exists), ``link`` (the MAVSDK vehicle
   link, the only module importing mavsdk), ``sim_dynamics`` / ``sim_vehicle`` /
   ``sim_telemetry`` (a simulated PX4 quadrotor over MAVLink on UDP loopback), ``lockstep``
