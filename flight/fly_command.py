@@ -36,7 +36,17 @@ from flight.link import LinkError, VehicleLink, quiet_mavsdk_log
 from flight.mission import Mission, MissionError, load_mission
 from flight.navigator import Navigator, NavigatorConfig
 from flight.recording import FlightRecorder
-from flight.runner import Clock, FlightConfig, FlightResult, WallClock, fly_mission, print_progress
+from flight.runner import (
+    ClearanceProbe,
+    Clock,
+    CrashProbe,
+    FlightConfig,
+    FlightResult,
+    Strategy,
+    WallClock,
+    fly_mission,
+    print_progress,
+)
 from planning.scene import Scene, SceneError, load_scene
 
 __all__ = ["run_fly"]
@@ -50,7 +60,7 @@ class _Setup:
     scene: Scene
     mission: Mission
     sensor: SceneDepthSensor
-    navigator: Any
+    navigator: Strategy
     out_dir: Path
     config: FlightConfig
 
@@ -133,7 +143,9 @@ def _prepare(args: argparse.Namespace) -> _Setup:
     )
 
 
-def _navigator(scene: Scene, mission: Mission, sensor: SceneDepthSensor, clearance_m: float) -> Any:
+def _navigator(
+    scene: Scene, mission: Mission, sensor: SceneDepthSensor, clearance_m: float
+) -> Strategy:
     config = NavigatorConfig(
         cruise_speed_m_s=mission.cruise_speed_m_s,
         vehicle_radius_m=scene.vehicle_radius_m,
@@ -174,34 +186,44 @@ async def _fly(args: argparse.Namespace, s: _Setup, recorder: FlightRecorder) ->
         )
         return result
     if args.connect:
-        try:
-            link = await VehicleLink.connect(args.connect, args.connect_timeout_s)
-        except LinkError as exc:
-            return FlightResult("LINK_LOST", str(exc))
-
-        return await _fly_link(link, s, recorder, scene_clearance(scene), None, WallClock())
+        return await _fly_link(
+            args.connect,
+            args.connect_timeout_s,
+            s,
+            recorder,
+            scene_clearance(scene),
+            None,
+            WallClock(),
+        )
     config = sim_config_for(scene, True, _free_udp_port(), dynamics=dynamics)
     with SimVehicle(config, signed_distance=scene.geometry.signed_distance) as sim:
         sim.start(args.time_scale)
-        url = f"udpin://127.0.0.1:{config.gcs_port}"
-        try:
-            link = await VehicleLink.connect(url, args.connect_timeout_s)
-        except LinkError as exc:
-            return FlightResult("LINK_LOST", str(exc))
-        clock = _SimClock(sim, args.time_scale)
         return await _fly_link(
-            link, s, recorder, scene_clearance(scene), sim_crash_probe(sim), clock
+            f"udpin://127.0.0.1:{config.gcs_port}",
+            args.connect_timeout_s,
+            s,
+            recorder,
+            scene_clearance(scene),
+            sim_crash_probe(sim),
+            _SimClock(sim, args.time_scale),
         )
 
 
 async def _fly_link(
-    link: VehicleLink,
+    url: str,
+    connect_timeout_s: float,
     s: _Setup,
     recorder: FlightRecorder,
-    probe: Any,
-    crash: Any,
+    probe: ClearanceProbe,
+    crash: CrashProbe | None,
     clock: Clock,
 ) -> FlightResult:
+    """Connect MAVSDK to ``url`` and fly; LINK_LOST when nobody answers."""
+    try:
+        link = await VehicleLink.connect(url, connect_timeout_s)
+    except LinkError as exc:
+        return FlightResult("LINK_LOST", str(exc))
+
     def tick(_now_s: float) -> None:  # the watchdog runs from the first offboard tick on
         if link.watchdog_running:
             link.feed()

@@ -15,6 +15,7 @@ A set point computed at one control tick reaches the simulated vehicle at the ne
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -104,9 +105,9 @@ class LockstepVehicle:
         while self.sim.time_s < time_s - 1e-9:
             self.sim.step(self.dt_s)
 
-    async def _wait(self, what: str, timeout_s: float, done: object) -> None:
+    async def _wait(self, what: str, timeout_s: float, done: Callable[[], bool]) -> None:
         deadline = self.sim.time_s + timeout_s
-        while not done():  # type: ignore[operator]
+        while not done():
             if self.sim.time_s >= deadline:
                 raise LinkError(f"{what}: not done within {timeout_s:g} s", "TIMEOUT")
             self.sim.step(self.dt_s)

@@ -196,6 +196,7 @@ class Navigator:
         self._map_changed = False
         self._field: SigmoidField | None = None
         self._problem: BoxProblem | None = None
+        self._flat: tuple[BoxProblem, SigmoidField] | None = None
         self.n_plans = 0
         self.n_fallbacks = 0
         self.n_frames = 0
@@ -298,14 +299,13 @@ class Navigator:
             trigger = "no path"
         if self._map_changed or self._field is None:
             self._problem, self._field = self._local_field(position_W)
+            self._flat = None  # built when a narrow sensor's replan first needs it
             self._map_changed = False
             if trigger is None and self._blocked(position_W):
                 trigger = "blocked"
         if trigger is None and since >= cfg.refresh_s:
             trigger = "refresh"
-        if trigger is None or (trigger == "refresh" and since < cfg.min_replan_interval_s):
-            return None
-        if trigger == "no path" and since < cfg.min_replan_interval_s:
+        if trigger is None or (trigger == "no path" and since < cfg.min_replan_interval_s):
             return None
         return self._replan(now_s, position_W, trigger)
 
@@ -316,7 +316,10 @@ class Navigator:
         problem = replace(self._problem, start_W=position_W.copy(), goal_W=self.goal_W)
         outcome = None
         if self.is_narrow:  # around first: the sensor barely sees above and below
-            flat, flat_field = self._local_field(position_W, extrude=True)
+            if self._flat is None:
+                self._flat = self._local_field(self._problem.start_W, extrude=True)
+            flat, flat_field = self._flat
+            flat = replace(flat, start_W=position_W.copy(), goal_W=self.goal_W)
             outcome = plan_scene(flat, self.planner, flat_field)
         if outcome is None or not outcome.is_success:
             outcome = plan_scene(problem, self.planner, self._field)
