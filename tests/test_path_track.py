@@ -1,0 +1,49 @@
+"""Path geometry by arc length (``flight.path_track``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flight.path_track import arc_lengths, level, point_at, project, tangent, turn_speed_limit
+
+# east 4 m, then north 2 m: one right-angle turn at s = 4
+PATH = np.array([[0.0, 0.0, 1.0], [4.0, 0.0, 1.0], [4.0, 2.0, 1.0]])
+S = arc_lengths(PATH)
+
+
+def test_points_and_directions_along_the_path() -> None:
+    assert np.allclose(S, [0.0, 4.0, 6.0])
+    assert np.allclose(point_at(PATH, S, 5.0), [4.0, 1.0, 1.0])
+    assert np.allclose(point_at(PATH, S, -1.0), PATH[0]) and np.allclose(
+        point_at(PATH, S, 9), PATH[2]
+    )
+    assert np.allclose(tangent(PATH, S, 2.0), [1.0, 0.0, 0.0])
+    assert np.allclose(tangent(PATH, S, 5.5), [0.0, 1.0, 0.0])
+    assert np.allclose(tangent(np.array([PATH[0], PATH[0]]), np.zeros(2), 0.0), 0.0)
+
+
+def test_projection_searches_near_the_last_one() -> None:
+    assert math.isclose(project(PATH, S, np.array([2.0, 0.3, 1.0]), 0.0), 2.0)
+    # a point as near the second leg as the first: the search window picks the leg ahead
+    near_both = np.array([3.0, 1.0, 1.0])
+    assert math.isclose(project(PATH, S, near_both, 4.0), 5.0)
+    assert math.isclose(project(PATH, S, near_both, 0.0), 3.0)
+
+
+def test_turns_are_braked_for() -> None:
+    # right angle, shorter leg 2 m: radius 1 m, v = sqrt(1.5 * 1); from s = 0 braking 4 m
+    v = turn_speed_limit(PATH, S, 0.0, 2.0, 1.5)
+    assert math.isclose(v, math.sqrt(1.5 + 2.0 * 2.0 * 4.0))
+    assert math.isclose(turn_speed_limit(PATH, S, 3.99, 2.0, 1.5), math.sqrt(1.5 + 4 * 0.01))
+    assert turn_speed_limit(PATH, S, 4.5, 2.0, 1.5) == math.inf  # the turn is behind
+    assert turn_speed_limit(PATH[:2], S[:2], 0.0, 2.0, 1.5) == math.inf
+
+
+def test_level_runs_the_height_straight_from_start_to_end() -> None:
+    bumpy = np.array([[0.0, 0.0, 1.0], [3.0, 0.0, 5.0], [3.0, 1.0, 0.5], [3.0, 3.0, 3.0]])
+    flat = level(bumpy)
+    assert np.array_equal(flat[:, :2], bumpy[:, :2])
+    assert np.allclose(flat[:, 2], [1.0, 2.0, 1.0 + 2.0 * 4.0 / 6.0, 3.0])  # legs 3, 1, 2 m
+    assert np.allclose(level(np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 2.0]]))[:, 2], [1.0, 2.0])
