@@ -1,0 +1,63 @@
+"""Obstacle boxes grown up and down into space the sensor has not seen.
+
+A sensor with a narrow vertical view (the Evo 64px: 15°) maps a band of whatever it flies
+level past.  A planner that takes unknown space for free then routes the path just over or
+under the band, and the vehicle, rounding the band's edge, comes close in front of a face
+that goes on unseen before it sees it.  :func:`grow_into_unseen` grows each box's top
+(bottom) by ``pad_m`` where most of the space just above (below) it is unknown in a map of
+what was looked at; a top or bottom over space the rays crossed, or against another mapped
+obstacle, stays where it is.
+
+Growing the sides too (a wall going on beyond where the sensor looked) was tried on the
+flight bench and did worse: fronts grew toward the vehicle through gaps between the 64
+rays, and the vehicle, kept away, ran out of time searching along walls.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mapping.occupancy import Occupancy, OccupancyMap
+
+__all__ = ["grow_into_unseen"]
+
+_FRACTIONS = np.linspace(0.1, 0.9, 4)  # where a top or bottom is sampled, along x and y
+
+
+def grow_into_unseen(
+    lo_W: ArrayLike,
+    hi_W: ArrayLike,
+    seen: OccupancyMap,
+    pad_m: float,
+    bounds_min_W: ArrayLike,
+    bounds_max_W: ArrayLike,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Grow the boxes (lo, hi), (K, 3) metres, up and down into unseen space; returns the
+    new (lo, hi).
+
+    A top (bottom) moves out by ``pad_m``, not past the bounds, when more than half of 16
+    points just beyond it (in the next voxel: the boxes are merged voxels) are unknown in
+    ``seen``.
+    """
+    lo = np.array(lo_W, dtype=np.float64).reshape(-1, 3)
+    hi = np.array(hi_W, dtype=np.float64).reshape(-1, 3)
+    if len(lo) == 0:
+        return lo, hi
+    step = 0.25 * seen.config.resolution_m
+    bmin = np.asarray(bounds_min_W, dtype=np.float64).reshape(3)
+    bmax = np.asarray(bounds_max_W, dtype=np.float64).reshape(3)
+    new_lo, new_hi = lo.copy(), hi.copy()
+    fu, fv = (a.ravel() for a in np.meshgrid(_FRACTIONS, _FRACTIONS, indexing="ij"))
+    points = np.empty((len(lo), len(fu), 3))
+    points[:, :, 0] = lo[:, None, 0] + fu[None] * (hi - lo)[:, None, 0]
+    points[:, :, 1] = lo[:, None, 1] + fv[None] * (hi - lo)[:, None, 1]
+    for up in (True, False):
+        points[:, :, 2] = (hi[:, 2] + step if up else lo[:, 2] - step)[:, None]
+        states = seen.query(points.reshape(-1, 3)).reshape(len(lo), -1)
+        grow = np.mean(states == int(Occupancy.UNKNOWN), axis=1) > 0.5
+        if up:
+            new_hi[grow, 2] = np.minimum(hi[grow, 2] + pad_m, bmax[2])
+        else:
+            new_lo[grow, 2] = np.maximum(lo[grow, 2] - pad_m, bmin[2])
+    return new_lo, new_hi
