@@ -10,7 +10,8 @@ the simulator stepped in simulated time, seeded gusts).  Per flight:
   obstacle surface ≥ radius + clearance − 0.1 m;
 - time to goal against the straight-line distance over the cruise speed flown (2 m/s; the
   navigator holds a narrow sensor such as the Evo 64px to 1 m/s);
-- replans, fallbacks, failsafes; loop latency (frame in → set point out, wall clock).
+- replans, fallbacks, failsafes, the Evo's looks above and below openings
+  (``flight.vertical_look``); loop latency (frame in → set point out, wall clock).
 
 Writes ``flight.json`` (every flight) and prints a table with the targets.
 """
@@ -86,6 +87,7 @@ def fly_bench_scene(family: str, seed: int, sensor: str) -> dict:
         "min_clearance_m": None if clearance is None else round(clearance, 3),
         "replans": result.replans,
         "fallbacks": result.fallbacks,
+        "nods": navigator.n_nods,
         "failsafes": len(result.failsafes),
         "latency_ms": [round(float(v), 2) for v in lat],
         "plan_ms": [round(float(v), 2) for v in result.plan_ms],

@@ -31,13 +31,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flight.path_track import arc_lengths, level, point_at, project, tangent, turn_speed_limit
+from flight.vertical_look import LookConfig, Nod, VerticalLook
 from mapping.extract import ExtractionConfig, ObstacleExtractor
 from mapping.occupancy import MappingConfig, Occupancy, OccupancyMap
+from mapping.unseen_pad import grow_into_unseen
 from perception.filters import DepthFilterConfig, filter_depth
 from perception.frame import DepthFrame, SensorModel
 from planning.box_geometry import BoxGeometry, BoxProblem
 from planning.field import SigmoidField, segments_clear
-from planning.planner import PlannerConfig, build_field, plan_scene
+from planning.planner import PlannerConfig, PlanOutcome, build_field, plan_scene
 from planning.result import PlanStatus
 
 __all__ = ["Command", "Navigator", "NavigatorConfig", "PlanEvent"]
@@ -63,6 +66,12 @@ class NavigatorConfig:
         How far the reference may run ahead of the vehicle's projection on the path [m].
     min_replan_interval_s, refresh_s : float
         Shortest time between two plans (unless blocked), longest time without a plan [s].
+    switch_gain : float
+        Narrow sensors only: a refresh (not a blocked path) switches to the new path only
+        if it is shorter than the rest of the current one by this fraction.  Switching
+        between ways round an obstacle about as long as each other makes a vehicle that
+        crawls into what it has not seen dither; a wide sensor sees the corridor, and takes
+        the newest plan, which also keeps re-centring the path on what it maps.
     local_radius_m : float
         Boxes within this distance of the vehicle are planned around [m].
     stop_margin_m : float
@@ -79,6 +88,13 @@ class NavigatorConfig:
         Narrow sensors only: the path up to ``look_ahead_m`` ahead must have been seen
         free for the vehicle to fly faster than it can stop before the first unseen point
         of it (never slower than ``crawl_speed_m_s``); the sensor turns to that point.
+    unseen_pad_m : float
+        Narrow sensors only: a mapped obstacle is planned as going on this far up (down)
+        where the sensor has not looked above (below) it (``mapping.unseen_pad``) [m].
+    around_checks : int
+        Narrow sensors only: the OMPL budget (validity checks, one run) of the try at
+        going around; a way round that is not found that cheaply (a wall across the whole
+        bounds) gives way to a plan over or under.
     """
 
     cruise_speed_m_s: float = 2.0
@@ -90,6 +106,7 @@ class NavigatorConfig:
     lead_m: float = 1.0
     min_replan_interval_s: float = 0.1
     refresh_s: float = 1.0
+    switch_gain: float = 0.05
     local_radius_m: float = 15.0
     stop_margin_m: float = 1.5
     narrow_fov_deg: float = 30.0
@@ -99,6 +116,8 @@ class NavigatorConfig:
     scan_period_s: float = 3.0
     look_ahead_m: float = 3.0
     crawl_speed_m_s: float = 0.25
+    unseen_pad_m: float = 0.4
+    around_checks: int = 3000
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -147,6 +166,8 @@ class Navigator:
         The depth sensor (its range limits the speed and the map's rays).
     config : NavigatorConfig
     planner : PlannerConfig, optional
+    look : LookConfig, optional
+        How a narrow sensor looks above and below an opening (``flight.vertical_look``).
     """
 
     def __init__(
@@ -156,6 +177,7 @@ class Navigator:
         sensor: SensorModel,
         config: NavigatorConfig | None = None,
         planner: PlannerConfig | None = None,
+        look: LookConfig | None = None,
     ) -> None:
         self.config = cfg = config or NavigatorConfig()
         self.bounds_min_W = np.asarray(bounds_min_W, dtype=np.float64).reshape(3)
@@ -175,11 +197,31 @@ class Navigator:
         )
         """The speed flown where nothing else limits it [m/s]."""
         self.planner = replace(planner or PlannerConfig(), clearance_m=self.clearance_m)
+        self._around_planner = replace(  # a cheap try: if it fails, over or under
+            self.planner,
+            fallback_restarts=1,
+            ompl=replace(self.planner.ompl, max_checks=cfg.around_checks),
+        )
         self.occupancy = OccupancyMap(
             MappingConfig(resolution_m=cfg.map_resolution_m, max_range_m=sensor.max_range_m)
         )
         self.extractor = ObstacleExtractor(self.occupancy, ExtractionConfig(unknown="free"))
         self._seen = OccupancyMap(self.occupancy.config) if self.is_narrow else None
+        self._look = (
+            VerticalLook(
+                self._seen,
+                self.bounds_min_W,
+                self.bounds_max_W,
+                tube_m=cfg.vehicle_radius_m + self.clearance_m,
+                keep_m=cfg.vehicle_radius_m + self.clearance_m - 0.1,
+                half_vfov_rad=math.atan(intr.height / (2.0 * intr.fy)),
+                config=look,
+            )
+            if self._seen is not None
+            else None
+        )
+        self._gate: tuple[float, NDArray[np.float64]] | None = None  # arc length, run
+        self._nod: Nod | None = None
         self.filters = DepthFilterConfig(
             min_range_m=sensor.min_range_m, max_range_m=sensor.max_range_m
         )
@@ -250,7 +292,12 @@ class Navigator:
         plan = self._maybe_replan(now_s, position_W)
         if len(self.path_W) < 2:
             return Command(position_W.copy(), np.zeros(3), self._scan(now_s, yaw_rad), False, plan)
-        return self._follow(now_s, position_W, yaw_rad, dt_s, plan)
+        return self._follow(now_s, position_W, velocity_W, yaw_rad, dt_s, plan)
+
+    @property
+    def n_nods(self) -> int:
+        """How many times a narrow sensor looked above and below an opening."""
+        return 0 if self._look is None else self._look.n_nods
 
     def distance_to_goal(self, position_W: NDArray[np.float64]) -> float:
         assert self.goal_W is not None
@@ -269,6 +316,10 @@ class Navigator:
         lo, hi = boxes.lo_W.copy(), boxes.hi_W.copy()
         if extrude:
             lo[:, 2], hi[:, 2] = self.bounds_min_W[2], self.bounds_max_W[2]
+        elif self._seen is not None:  # obstacles go on where a narrow sensor has not looked
+            lo, hi = grow_into_unseen(
+                lo, hi, self._seen, self.config.unseen_pad_m, self.bounds_min_W, self.bounds_max_W
+            )
         reach = cfg.vehicle_radius_m + self.clearance_m + 1.0
         problem = BoxProblem(
             self.bounds_min_W,
@@ -310,19 +361,10 @@ class Navigator:
         return self._replan(now_s, position_W, trigger)
 
     def _replan(self, now_s: float, position_W: NDArray[np.float64], trigger: str) -> PlanEvent:
-        assert self._problem is not None and self._field is not None and self.goal_W is not None
+        assert self._problem is not None and self.goal_W is not None
         cfg = self.config
         t0 = time.perf_counter()
-        problem = replace(self._problem, start_W=position_W.copy(), goal_W=self.goal_W)
-        outcome = None
-        if self.is_narrow:  # around first: the sensor barely sees above and below
-            if self._flat is None:
-                self._flat = self._local_field(self._problem.start_W, extrude=True)
-            flat, flat_field = self._flat
-            flat = replace(flat, start_W=position_W.copy(), goal_W=self.goal_W)
-            outcome = plan_scene(flat, self.planner, flat_field)
-        if outcome is None or not outcome.is_success:
-            outcome = plan_scene(problem, self.planner, self._field)
+        problem, outcome = self._plan_from(position_W)
         clearance = self.clearance_m
         if outcome.result.status == PlanStatus.START_IN_COLLISION:
             # too close already (an obstacle seen late): leave with what clearance there is
@@ -336,8 +378,13 @@ class Navigator:
         self.n_plans += 1
         if result.fallback is not None:
             self.n_fallbacks += 1
-        if outcome.is_success:
-            self._set_path(result.path_W, clearance)
+        path_W = result.path_W
+        keep = self.is_narrow and trigger == "refresh" and not self._shorter(position_W, path_W)
+        if outcome.is_success and keep:
+            path_W = self._rest_of_path(position_W)  # no better way: keep to the current one
+            reason = "kept the current path (the new one is not shorter)"
+        elif outcome.is_success:
+            self._set_path(path_W, clearance)
         elif (
             result.status == PlanStatus.START_IN_COLLISION or not outcome.metrics.is_collision_free
         ):
@@ -353,13 +400,40 @@ class Navigator:
             now_s,
             position_W.copy(),
             self.goal_W.copy(),
-            result.path_W,
+            path_W,
             result.status.value,
             result.fallback,
             (time.perf_counter() - t0) * 1e3,
             reason,
             trigger,
         )
+
+    def _shorter(self, position_W: NDArray[np.float64], path_W: NDArray[np.float64]) -> bool:
+        """Is ``path_W`` shorter than the rest of the current path by ``switch_gain``?
+        (A refresh that found a way no shorter keeps the current one: switching between
+        equally good ways round an obstacle makes the vehicle dither.)"""
+        assert self.goal_W is not None
+        if len(self.path_W) < 2 or not np.allclose(self.path_W[-1], self.goal_W):
+            return True  # the current path does not go there (backing away)
+        rest = self._rest_of_path(position_W)
+        length = float(np.sum(np.linalg.norm(np.diff(path_W, axis=0), axis=1)))
+        current = float(np.sum(np.linalg.norm(np.diff(rest, axis=0), axis=1)))
+        return length < current * (1.0 - self.config.switch_gain)
+
+    def _plan_from(self, start_W: NDArray[np.float64]) -> tuple[BoxProblem, PlanOutcome]:
+        """Plan from ``start_W`` to the goal in the local map; a narrow sensor tries around
+        first (it barely sees above and below)."""
+        assert self._problem is not None and self._field is not None and self.goal_W is not None
+        problem = replace(self._problem, start_W=start_W.copy(), goal_W=self.goal_W)
+        if self.is_narrow:
+            if self._flat is None:
+                self._flat = self._local_field(self._problem.start_W, extrude=True)
+            flat, flat_field = self._flat
+            flat = replace(flat, start_W=start_W.copy(), goal_W=self.goal_W)
+            outcome = plan_scene(flat, self._around_planner, flat_field)
+            if outcome.is_success:
+                return problem, _level(outcome)
+        return problem, plan_scene(problem, self.planner, self._field)
 
     def _escape_path(self, geometry: BoxGeometry, position_W: NDArray[np.float64]) -> NDArray:
         """A short straight path directly away from the nearest box, to where the vehicle
@@ -381,64 +455,36 @@ class Navigator:
 
     def _set_path(self, path_W: NDArray[np.float64], clearance_m: float) -> None:
         self.path_W = path_W
-        self._s = np.concatenate(
-            [[0.0], np.cumsum(np.linalg.norm(np.diff(path_W, axis=0), axis=1))]
-        )
+        self._s = arc_lengths(path_W)
         self._s_ref = 0.0
         self._s_proj = 0.0
         self._path_clearance_m = clearance_m
 
     # ------------------------------------------------------------------ following
     def _point_at(self, s: float) -> NDArray[np.float64]:
-        s = float(np.clip(s, 0.0, self._s[-1]))
-        i = int(np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._s) - 2))
-        seg = self._s[i + 1] - self._s[i]
-        f = 0.0 if seg <= 0 else (s - self._s[i]) / seg
-        return self.path_W[i] + f * (self.path_W[i + 1] - self.path_W[i])
+        return point_at(self.path_W, self._s, s)
 
-    def _project(self, position_W: NDArray[np.float64]) -> float:
-        """Arc length of the closest path point, searched forward from the last one."""
-        a, b = self.path_W[:-1], self.path_W[1:]
-        ab = b - a
-        length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
-        f = np.clip(np.einsum("ij,ij->i", position_W - a, ab) / length2, 0.0, 1.0)
-        d = np.linalg.norm(a + f[:, None] * ab - position_W, axis=1)
-        s = self._s[:-1] + f * np.sqrt(length2)
-        window = (s >= self._s_proj - 0.5) & (s <= self._s_proj + 5.0)
-        if not np.any(window):
-            window[:] = True
-        i = int(np.flatnonzero(window)[np.argmin(d[window])])
-        return float(s[i])
+    def _tangent(self, s: float) -> NDArray[np.float64]:
+        return tangent(self.path_W, self._s, s)
 
     def _speed_limit(self, yaw_rad: float) -> float:
         cfg = self.config
         s_end = float(self._s[-1])
         a = cfg.accel_m_s2
-        cruise = (
-            min(cfg.cruise_speed_m_s, cfg.narrow_speed_m_s)
-            if self.is_narrow
-            else cfg.cruise_speed_m_s
-        )
-        limit = min(cruise, math.sqrt(2.0 * a * max(s_end - self._s_ref, 0.0)))
+        limit = min(self.cruise_speed_m_s, math.sqrt(2.0 * a * max(s_end - self._s_ref, 0.0)))
         sensing = max(self.sensor.max_range_m - cfg.stop_margin_m, 0.5)
         limit = min(limit, math.sqrt(2.0 * a * sensing))
         # turns ahead: v_i <= sqrt(a_lat / curvature_i), reachable by braking from here
-        path, s = self.path_W, self._s
-        ahead = np.flatnonzero((s[1:-1] > self._s_ref) & (s[1:-1] < self._s_ref + 10.0)) + 1
-        for i in ahead:
-            u, w = path[i] - path[i - 1], path[i + 1] - path[i]
-            nu, nw = float(np.linalg.norm(u)), float(np.linalg.norm(w))
-            if nu < 1e-9 or nw < 1e-9:
-                continue
-            turn = math.acos(float(np.clip(np.dot(u, w) / (nu * nw), -1.0, 1.0)))
-            if turn < 1e-3:
-                continue
-            radius = 0.5 * min(nu, nw) / max(math.tan(turn / 2.0), 1e-6)
-            v_turn = math.sqrt(cfg.lateral_accel_m_s2 * radius)
-            limit = min(limit, math.sqrt(v_turn**2 + 2.0 * a * (s[i] - self._s_ref)))
+        turns = turn_speed_limit(self.path_W, self._s, self._s_ref, a, cfg.lateral_accel_m_s2)
+        limit = min(limit, turns)
         if self.is_narrow:  # only as fast as the seen-free path ahead allows stopping
             seen = self._seen_free_ahead_m()
             limit = min(limit, max(cfg.crawl_speed_m_s, math.sqrt(2.0 * a * max(seen - 0.5, 0.0))))
+            self._gate = self._next_gate()
+            if self._gate is not None:  # stop short of an opening not looked at
+                assert self._look is not None
+                short = self._gate[0] - self._look.config.standoff_m - self._s_ref
+                limit = min(limit, math.sqrt(2.0 * a * max(short, 0.0)))
         # the sensor must look where the vehicle goes
         heading = self._tangent(self._s_ref)
         if float(np.linalg.norm(heading[:2])) > 0.2:
@@ -463,10 +509,18 @@ class Navigator:
         self._unseen_W = points[i]
         return float(offsets[i])
 
-    def _tangent(self, s: float) -> NDArray[np.float64]:
-        d = self._point_at(s + 0.3) - self._point_at(s - 0.3)
-        n = float(np.linalg.norm(d))
-        return d / n if n > 1e-9 else np.zeros(3)
+    def _next_gate(self) -> tuple[float, NDArray[np.float64]] | None:
+        """Arc length and points of the next opening ahead whose sill and lintel the
+        sensor has not seen (``flight.vertical_look``), if any."""
+        assert self._look is not None and self._problem is not None
+        look = self._look.config
+        offsets = np.arange(look.min_ahead_m, look.search_m + 1e-9, 2.0 * 0.1)
+        offsets = offsets[self._s_proj + offsets < self._s[-1]]
+        s = self._s_proj + offsets
+        points = np.array([self._point_at(v) for v in s]).reshape(-1, 3)
+        tangents = np.array([self._tangent(v) for v in s]).reshape(-1, 3)
+        gate = self._look.find_gate(points, tangents, self._problem.geometry)
+        return None if gate is None else (float(s[gate[0]]), gate[1])
 
     def _scan(self, now_s: float, heading_rad: float) -> float:
         """The yaw set point about ``heading_rad``: swept for a narrow sensor."""
@@ -482,28 +536,64 @@ class Navigator:
         self,
         now_s: float,
         position_W: NDArray[np.float64],
+        velocity_W: NDArray[np.float64],
         yaw_rad: float,
         dt_s: float,
         plan: PlanEvent | None,
     ) -> Command:
         cfg = self.config
-        self._s_proj = self._project(position_W)
+        if self._nod is not None:
+            return self._nodding(now_s, position_W, plan)
+        self._s_proj = project(self.path_W, self._s, position_W, self._s_proj)
         self._s_ref = max(self._s_ref, self._s_proj)
         limit = self._speed_limit(yaw_rad)
         self._v_ref = min(limit, self._v_ref + cfg.accel_m_s2 * dt_s)
         self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + cfg.lead_m, self._s[-1])
         target = self._point_at(self._s_ref)
+        if (
+            self._gate is not None
+            and self._v_ref < 0.05
+            and float(np.linalg.norm(velocity_W)) < 0.3
+        ):
+            assert self._look is not None and self._problem is not None
+            self._nod = self._look.plan_nod(now_s, target, self._gate[1], self._problem.geometry)
+            self._gate = None
+            if self._nod is not None:
+                return self._nodding(now_s, position_W, plan)
         tangent = self._tangent(self._s_ref)
         velocity = self._v_ref * tangent
         look = self._point_at(self._s_ref + 2.0) - position_W
         if float(np.linalg.norm(look[:2])) > 0.5:
             self._heading = math.atan2(look[1], look[0])
         yaw = self._scan(now_s, self._heading)
-        if self.is_narrow and self._unseen_W is not None:  # look at the unseen path first
-            to_unseen = self._unseen_W - position_W
+        unseen = self._gate[1][0] if self._gate is not None else self._unseen_W
+        if unseen is not None:  # a narrow sensor looks at the opening, or the unseen path
+            to_unseen = unseen - position_W
             if float(np.linalg.norm(to_unseen[:2])) > 0.3:
                 yaw = math.atan2(to_unseen[1], to_unseen[0])
         return Command(target, velocity, yaw, True, plan)
+
+    def _nodding(
+        self, now_s: float, position_W: NDArray[np.float64], plan: PlanEvent | None
+    ) -> Command:
+        """Hold over the nod's anchor, rising and sinking, looking at the opening."""
+        nod = self._nod
+        assert nod is not None
+        dz, vz = nod.offset(now_s)
+        if nod.is_done(now_s):
+            self._nod = None
+            self._v_ref = 0.0
+        to_gate = nod.gate_W - position_W
+        yaw = math.atan2(to_gate[1], to_gate[0])
+        up = np.array([0.0, 0.0, 1.0])
+        return Command(nod.anchor_W + dz * up, vz * up, yaw, True, plan)
+
+
+def _level(outcome: PlanOutcome) -> PlanOutcome:
+    """An around-only path (among boxes of full height, where any height is as good) at
+    the height running straight from its start to its goal: a narrow sensor sees little
+    above and below, so it should not climb or sink on the way."""
+    return replace(outcome, result=replace(outcome.result, path_W=level(outcome.result.path_W)))
 
 
 def _wrap(angle_rad: float) -> float:

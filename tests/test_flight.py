@@ -166,3 +166,14 @@ def test_waypoints_with_return_home_in_open_space() -> None:
         assert np.min(np.linalg.norm(track - p, axis=1)) < 0.5
     assert math.hypot(*sim.position_W[:2]) < 0.5  # landed back home
     assert result.distance_m == pytest.approx(24.0, rel=0.15)
+
+
+def test_the_evo_64px_looks_above_and_below_a_window_before_passing_it() -> None:
+    """Window seed 11: the Evo finds the window flying along the wall at 0.55 m above its
+    sill, which its 15° view cannot see; without a look it passes 0.19 m from the sill."""
+    from flight.bench_flight import fly_bench_scene
+
+    flight = fly_bench_scene("window", 11, "teraranger-evo-64px")
+    assert flight["status"] == "REACHED" and not flight["crashed"], flight["reason"]
+    assert flight["nods"] >= 1
+    assert flight["min_clearance_m"] >= 0.4  # the bench's success: clearance - 0.1 m

@@ -84,3 +84,43 @@ def test_a_narrow_sensor_sweeps_its_yaw() -> None:
     wide.set_goal([10.0, 0.0, 2.0])
     yaws = [wide.update(0.05 * k, HERE, np.zeros(3), 0.0, 0.05).yaw_rad for k in range(60)]
     assert max(abs(y) for y in yaws) < 1e-6  # the wide sensor looks along the path
+
+
+def test_a_narrow_sensor_keeps_its_path_unless_a_refresh_finds_a_shorter_one() -> None:
+    evo = "teraranger-evo-64px"
+    nav = navigator(evo)
+    nav.fuse(wall_frame(4.0, evo))
+    nav.set_goal([10.0, 0.0, 2.0])
+    assert nav.update(0.0, HERE, np.zeros(3), 0.0, 0.05).plan is not None
+    first = nav.path_W.copy()
+    cmd = nav.update(1.05, HERE, np.zeros(3), 0.0, 0.05)  # a refresh finds the same way
+    assert cmd.plan is not None and cmd.plan.trigger == "refresh"
+    assert "kept the current path" in (cmd.plan.reason or "")
+    assert np.array_equal(nav.path_W, first)
+    # a detour much longer than the way round the wall: the refresh takes the new way
+    detour = np.array([HERE, [0.0, 8.0, 2.0], [10.0, 8.0, 2.0], [10.0, 0.0, 2.0]])
+    nav._set_path(detour, nav.clearance_m)
+    cmd = nav.update(2.1, HERE, np.zeros(3), 0.0, 0.05)
+    assert cmd.plan is not None and cmd.plan.reason is None
+    assert np.array_equal(nav.path_W, cmd.plan.path_W) and nav.path_W[:, 1].max() < 8.0
+    wide = navigator()  # a wide sensor always takes the newest plan
+    wide.fuse(wall_frame(4.0))
+    wide.set_goal([10.0, 0.0, 2.0])
+    wide.update(0.0, HERE, np.zeros(3), 0.0, 0.05)
+    cmd = wide.update(1.05, HERE, np.zeros(3), 0.0, 0.05)
+    assert cmd.plan is not None and cmd.plan.trigger == "refresh" and cmd.plan.reason is None
+
+
+def test_a_narrow_sensor_goes_round_at_the_height_from_start_to_goal() -> None:
+    nav = navigator("teraranger-evo-64px")
+    nav.fuse(wall_frame(4.0, "teraranger-evo-64px"))
+    nav.set_goal([10.0, 0.0, 3.0])
+    cmd = nav.update(0.0, HERE, np.zeros(3), 0.0, 0.05)
+    assert cmd.plan is not None and cmd.plan.status == "EXACT"
+    path = nav.path_W
+    assert np.max(np.abs(path[:, 1])) > 0.5  # round the wall, sideways
+    assert np.all(np.diff(path[:, 2]) >= -1e-9) and math.isclose(path[-1, 2], 3.0)
+    horizontal = np.concatenate(
+        [[0.0], np.cumsum(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1))]
+    )
+    assert np.allclose(path[:, 2], 2.0 + horizontal / horizontal[-1])  # a straight climb
