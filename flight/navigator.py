@@ -45,6 +45,8 @@ from planning.result import PlanStatus
 
 __all__ = ["Command", "Navigator", "NavigatorConfig", "PlanEvent"]
 
+_GATE_STEP_M = 0.2  # spacing of the path samples searched for openings
+
 
 @dataclass(frozen=True)
 class NavigatorConfig:
@@ -415,10 +417,8 @@ class Navigator:
         assert self.goal_W is not None
         if len(self.path_W) < 2 or not np.allclose(self.path_W[-1], self.goal_W):
             return True  # the current path does not go there (backing away)
-        rest = self._rest_of_path(position_W)
-        length = float(np.sum(np.linalg.norm(np.diff(path_W, axis=0), axis=1)))
-        current = float(np.sum(np.linalg.norm(np.diff(rest, axis=0), axis=1)))
-        return length < current * (1.0 - self.config.switch_gain)
+        current = arc_lengths(self._rest_of_path(position_W))[-1]
+        return arc_lengths(path_W)[-1] < current * (1.0 - self.config.switch_gain)
 
     def _plan_from(self, start_W: NDArray[np.float64]) -> tuple[BoxProblem, PlanOutcome]:
         """Plan from ``start_W`` to the goal in the local map; a narrow sensor tries around
@@ -480,7 +480,6 @@ class Navigator:
         if self.is_narrow:  # only as fast as the seen-free path ahead allows stopping
             seen = self._seen_free_ahead_m()
             limit = min(limit, max(cfg.crawl_speed_m_s, math.sqrt(2.0 * a * max(seen - 0.5, 0.0))))
-            self._gate = self._next_gate()
             if self._gate is not None:  # stop short of an opening not looked at
                 assert self._look is not None
                 short = self._gate[0] - self._look.config.standoff_m - self._s_ref
@@ -514,7 +513,7 @@ class Navigator:
         sensor has not seen (``flight.vertical_look``), if any."""
         assert self._look is not None and self._problem is not None
         look = self._look.config
-        offsets = np.arange(look.min_ahead_m, look.search_m + 1e-9, 2.0 * 0.1)
+        offsets = np.arange(look.min_ahead_m, look.search_m + 1e-9, _GATE_STEP_M)
         offsets = offsets[self._s_proj + offsets < self._s[-1]]
         s = self._s_proj + offsets
         points = np.array([self._point_at(v) for v in s]).reshape(-1, 3)
@@ -546,6 +545,7 @@ class Navigator:
             return self._nodding(now_s, position_W, plan)
         self._s_proj = project(self.path_W, self._s, position_W, self._s_proj)
         self._s_ref = max(self._s_ref, self._s_proj)
+        self._gate = self._next_gate() if self.is_narrow else None
         limit = self._speed_limit(yaw_rad)
         self._v_ref = min(limit, self._v_ref + cfg.accel_m_s2 * dt_s)
         self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + cfg.lead_m, self._s[-1])

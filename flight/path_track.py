@@ -16,7 +16,8 @@ __all__ = ["arc_lengths", "level", "point_at", "project", "tangent", "turn_speed
 
 
 def arc_lengths(path_W: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cumulative length at each vertex, (N,) [m], starting at 0."""
+    """Cumulative length at each vertex, (N,) [m], starting at 0 (of a path in any number
+    of dimensions: (N, 2) gives the horizontal length)."""
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path_W, axis=0), axis=1))])
 
 
@@ -85,7 +86,7 @@ def level(path_W: NDArray[np.float64]) -> NDArray[np.float64]:
     """The path with its height running straight from its start's to its end's, in
     proportion to the horizontal distance flown."""
     out = path_W.copy()
-    flat = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(out[:, :2], axis=0), axis=1))])
+    flat = arc_lengths(out[:, :2])
     f = flat / flat[-1] if flat[-1] > 1e-9 else np.linspace(0.0, 1.0, len(flat))
     out[:, 2] = out[0, 2] + f * (out[-1, 2] - out[0, 2])
     return out

@@ -140,7 +140,8 @@ class VerticalLook:
         self.tube_m = tube_m
         self.keep_m = keep_m
         self.tan_half_vfov = math.tan(half_vfov_rad)
-        self.looked_W: list[NDArray[np.float64]] = []
+        self.looked_W = np.zeros((0, 3))
+        """Path samples of the gates looked at, (M, 3) [m]."""
         self.n_nods = 0
 
     def find_gate(
@@ -163,10 +164,8 @@ class VerticalLook:
         return None
 
     def _looked(self, q_W: NDArray[np.float64]) -> bool:
-        if not self.looked_W:
-            return False
-        d = np.linalg.norm(np.asarray(self.looked_W) - q_W, axis=1)
-        return bool(np.min(d) < self.config.memory_m)
+        d = np.linalg.norm(self.looked_W - q_W, axis=1)
+        return bool(len(d) and np.min(d) < self.config.memory_m)
 
     def _between_obstacles(
         self, points_W: NDArray[np.float64], tangents_W: NDArray[np.float64], geometry: BoxGeometry
@@ -174,7 +173,7 @@ class VerticalLook:
         """Which points have a mapped obstacle on both sides, across the path."""
         across = np.stack([-tangents_W[:, 1], tangents_W[:, 0], np.zeros(len(tangents_W))], 1)
         norm = np.linalg.norm(across, axis=1, keepdims=True)
-        across = np.where(norm > 1e-6, across / np.maximum(norm, 1e-6), 0.0)
+        across /= np.maximum(norm, 1e-6)  # a vertical tangent has no across: masked below
         k = np.arange(1, int(self.config.gate_half_width_m / _STEP_M) + 1) * _STEP_M
         sides = []
         for sign in (1.0, -1.0):
@@ -208,7 +207,7 @@ class VerticalLook:
         """
         cfg = self.config
         gate_W = run_W[0]
-        self.looked_W.extend(np.array(run_W, dtype=np.float64))
+        self.looked_W = np.vstack([self.looked_W, run_W])
         distance = float(np.linalg.norm((gate_W - anchor_W)[:2]))
         need = self.tube_m + cfg.margin_m - self.tan_half_vfov * distance
         if need <= 0:
