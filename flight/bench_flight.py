@@ -28,13 +28,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
-from flight.lockstep import fly_scene_lockstep
-from flight.mission import Mission
-from flight.navigator import Navigator, NavigatorConfig
-from flight.sim_dynamics import DynamicsConfig
-from planning.scenarios import generate
-from planning.scene import scene_from_dict
+from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
+from outcrop.flight.lockstep import fly_scene_lockstep
+from outcrop.flight.mission import Mission
+from outcrop.flight.navigator import Navigator, NavigatorConfig
+from outcrop.flight.sim_dynamics import DynamicsConfig
+from outcrop.planning.scenarios import generate
+from outcrop.planning.scene import scene_from_dict
 
 __all__ = ["FLIGHT_FAMILIES", "FLIGHT_SENSORS", "fly_bench_scene", "run_flight_bench"]
 

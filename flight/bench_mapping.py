@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from flight.bench_mapping_cases import (
+from outcrop.flight.bench_mapping_cases import (
     VGA_SENSOR,
     Flyby,
     RenderedFlyby,
@@ -63,20 +63,20 @@ from flight.bench_mapping_cases import (
     thin_points,
     voxel_tolerance_m,
 )
-from flight.bench_mapping_report import (
+from outcrop.flight.bench_mapping_report import (
     evaluate_targets,
     format_accuracy_table,
     format_report,
     format_targets_table,
     format_timing_table,
 )
-from mapping.occupancy import MappingConfig
-from mapping.occupancy_bench import insert_fast, insert_plain, run_pair, warm_up
-from perception.filters import DepthFilterConfig
-from perception.frame import SensorModel
-from perception.synthetic import SyntheticDepthCamera
-from planning.scene import Scene, load_scene
-from planning.tessellate import scene_triangles
+from outcrop.mapping.occupancy import MappingConfig
+from outcrop.mapping.occupancy_bench import insert_fast, insert_plain, run_pair, warm_up
+from outcrop.perception.filters import DepthFilterConfig
+from outcrop.perception.frame import SensorModel
+from outcrop.perception.synthetic import SyntheticDepthCamera
+from outcrop.planning.scene import Scene, load_scene
+from outcrop.planning.tessellate import scene_triangles
 
 __all__ = [
     "VGA_SENSOR",

@@ -25,13 +25,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from mapping.extract import ExtractionConfig, ObstacleExtractor
-from mapping.occupancy import MappingConfig, OccupancyMap, keys_to_coords
-from perception.dataset import DepthDataset
-from perception.filters import DepthFilterConfig, filter_depth
-from perception.frame import SENSORS, DepthFrame, Intrinsics, SensorModel
-from perception.synthetic import NoiseConfig, SyntheticDepthCamera, look_at
-from planning.scene import Scene
+from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
+from outcrop.mapping.occupancy import MappingConfig, OccupancyMap, keys_to_coords
+from outcrop.perception.dataset import DepthDataset
+from outcrop.perception.filters import DepthFilterConfig, filter_depth
+from outcrop.perception.frame import SENSORS, DepthFrame, Intrinsics, SensorModel
+from outcrop.perception.synthetic import NoiseConfig, SyntheticDepthCamera, look_at
+from outcrop.planning.scene import Scene
 
 __all__ = [
     "VGA_SENSOR",

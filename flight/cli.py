@@ -19,10 +19,10 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from flight.fly_args import add_fly_parser
-from flight.sim_command import add_sim_parser, run_sim
-from planning.ompl_planner import PLANNER_NAMES
-from planning.planner import PLANNERS
+from outcrop.flight.fly_args import add_fly_parser
+from outcrop.flight.sim_command import add_sim_parser, run_sim
+from outcrop.planning.ompl_planner import PLANNER_NAMES
+from outcrop.planning.planner import PLANNERS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -157,11 +157,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "plan":
-            from flight.plan_command import run_plan
+            from outcrop.flight.plan_command import run_plan
 
             return run_plan(args)
         if args.command == "replay":
-            from flight.replay import run_replay
+            from outcrop.flight.replay import run_replay
 
             goal = parse_point(args.goal, "--goal") if args.goal else None
             return run_replay(
@@ -171,18 +171,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "sim":
             return run_sim(args)
         if args.command == "fly":
-            from flight.fly_command import run_fly
+            from outcrop.flight.fly_command import run_fly
 
             return run_fly(args)
         if args.bench == "flight":
-            from flight.bench_flight import run_flight_bench
+            from outcrop.flight.bench_flight import run_flight_bench
 
             return run_flight_bench(args.seeds, Path(args.out), args.families, args.sensors)
         if args.bench == "mapping":
-            from flight.bench_mapping import run_mapping_bench
+            from outcrop.flight.bench_mapping import run_mapping_bench
 
             return run_mapping_bench(Path(args.out), args.frames, args.quick)
-        from planning.benchmark import run_planner_bench
+        from outcrop.planning.benchmark import run_planner_bench
 
         return run_planner_bench(args.seeds, Path(args.out), args.families, args.clearance_m)
     except KeyboardInterrupt:

@@ -18,10 +18,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from perception.frame import DepthFrame, Intrinsics, SensorModel, sensor_model
-from perception.synthetic import SyntheticDepthCamera
-from planning.scene import Scene
-from planning.tessellate import scene_triangles
+from outcrop.perception.frame import DepthFrame, Intrinsics, SensorModel, sensor_model
+from outcrop.perception.synthetic import SyntheticDepthCamera
+from outcrop.planning.scene import Scene
+from outcrop.planning.tessellate import scene_triangles
 
 __all__ = ["FORWARD_CAM2BODY", "DepthSensorConfig", "SceneDepthSensor", "body_to_world"]
 

@@ -23,15 +23,15 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from numpy.typing import ArrayLike, NDArray  # noqa: E402
 
-from flight.recording import (  # noqa: E402
+from outcrop.flight.recording import (  # noqa: E402
     PLANS_FILE,
     TELEMETRY_FILE,
     TelemetryLog,
     read_plans,
     read_telemetry,
 )
-from mapping.occupancy_types import check_points  # noqa: E402
-from planning.plot import draw_boxes  # noqa: E402
+from outcrop.mapping.occupancy_types import check_points  # noqa: E402
+from outcrop.planning.plot import draw_boxes  # noqa: E402
 
 __all__ = [
     "ATTITUDE_PNG",

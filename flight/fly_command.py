@@ -31,12 +31,12 @@ from typing import Any
 
 import numpy as np
 
-from flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
-from flight.link import LinkError, VehicleLink, quiet_mavsdk_log
-from flight.mission import Mission, MissionError, load_mission
-from flight.navigator import Navigator, NavigatorConfig
-from flight.recording import FlightRecorder
-from flight.runner import (
+from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
+from outcrop.flight.link import LinkError, VehicleLink, quiet_mavsdk_log
+from outcrop.flight.mission import Mission, MissionError, load_mission
+from outcrop.flight.navigator import Navigator, NavigatorConfig
+from outcrop.flight.recording import FlightRecorder
+from outcrop.flight.runner import (
     ClearanceProbe,
     Clock,
     CrashProbe,
@@ -47,7 +47,7 @@ from flight.runner import (
     fly_mission,
     print_progress,
 )
-from planning.scene import Scene, SceneError, load_scene
+from outcrop.planning.scene import Scene, SceneError, load_scene
 
 __all__ = ["run_fly"]
 
@@ -86,13 +86,13 @@ def run_fly(args: argparse.Namespace) -> int:
     hi = boxes.hi_W if boxes is not None else np.zeros((0, 3))
     occupancy = getattr(setup.navigator, "occupancy", None)
     if occupancy is None:  # the reactive mode keeps no map: an empty one is recorded
-        from mapping.occupancy import MappingConfig, OccupancyMap
+        from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
 
         occupancy = OccupancyMap(MappingConfig())
     legs = result.legs_W if len(result.legs_W) else setup.mission.waypoints_W
     recorder.finish(summary, occupancy, lo, hi, legs)
     if args.json:
-        from flight.cli import write_json
+        from outcrop.flight.cli import write_json
 
         write_json(summary, args.json)
     if args.json != "-":
@@ -122,7 +122,7 @@ def _prepare(args: argparse.Namespace) -> _Setup:
             )
         mission = load_mission(args.mission)
     else:
-        from flight.cli import parse_point
+        from outcrop.flight.cli import parse_point
 
         try:
             goal = np.array(parse_point(args.goal, "--goal")) if args.goal else scene.goal_W
@@ -152,7 +152,7 @@ def _navigator(
         clearance_m=clearance_m,
     )
     if mission.strategy == "sidestep":
-        from flight.sidestep import SidestepNavigator
+        from outcrop.flight.sidestep import SidestepNavigator
 
         return SidestepNavigator(
             scene.bounds_min_W,
@@ -167,9 +167,14 @@ def _navigator(
 
 
 async def _fly(args: argparse.Namespace, s: _Setup, recorder: FlightRecorder) -> FlightResult:
-    from flight.lockstep import fly_scene_lockstep, scene_clearance, sim_config_for, sim_crash_probe
-    from flight.sim_dynamics import DynamicsConfig
-    from flight.sim_vehicle import SimVehicle
+    from outcrop.flight.lockstep import (
+        fly_scene_lockstep,
+        scene_clearance,
+        sim_config_for,
+        sim_crash_probe,
+    )
+    from outcrop.flight.sim_dynamics import DynamicsConfig
+    from outcrop.flight.sim_vehicle import SimVehicle
 
     scene = s.scene
     dynamics = DynamicsConfig(gust_std_m_s2=args.gust_m_s2, seed=args.seed)

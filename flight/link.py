@@ -25,7 +25,7 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flight.ned import (
+from outcrop.flight.ned import (
     enu2ned,
     ned2enu,
     roll_pitch_frd_deg2flu_rad,

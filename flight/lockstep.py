@@ -22,11 +22,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
-from flight.link import LinkError, VehicleTelemetry
-from flight.mission import Mission
-from flight.ned import enu2ned, yaw_enu_rad2ned_deg
-from flight.recording import FlightRecorder
-from flight.runner import (
+from outcrop.flight.link import LinkError, VehicleTelemetry
+from outcrop.flight.mission import Mission
+from outcrop.flight.ned import enu2ned, yaw_enu_rad2ned_deg
+from outcrop.flight.recording import FlightRecorder
+from outcrop.flight.runner import (
     ClearanceProbe,
     CrashProbe,
     DepthSource,
@@ -36,8 +36,8 @@ from flight.runner import (
     Strategy,
     fly_mission,
 )
-from flight.sim_vehicle import LandedState, Px4Mode, SimVehicle, SimVehicleConfig
-from planning.scene import Scene
+from outcrop.flight.sim_vehicle import LandedState, Px4Mode, SimVehicle, SimVehicleConfig
+from outcrop.planning.scene import Scene
 
 __all__ = [
     "LockstepVehicle",

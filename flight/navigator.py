@@ -31,17 +31,24 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flight.path_track import arc_lengths, level, point_at, project, tangent, turn_speed_limit
-from flight.vertical_look import LookConfig, Nod, VerticalLook
-from mapping.extract import ExtractionConfig, ObstacleExtractor
-from mapping.occupancy import MappingConfig, Occupancy, OccupancyMap
-from mapping.unseen_pad import grow_into_unseen
-from perception.filters import DepthFilterConfig, filter_depth
-from perception.frame import DepthFrame, SensorModel
-from planning.box_geometry import BoxGeometry, BoxProblem
-from planning.field import SigmoidField, segments_clear
-from planning.planner import PlannerConfig, PlanOutcome, build_field, plan_scene
-from planning.result import PlanStatus
+from outcrop.flight.path_track import (
+    arc_lengths,
+    level,
+    point_at,
+    project,
+    tangent,
+    turn_speed_limit,
+)
+from outcrop.flight.vertical_look import LookConfig, Nod, VerticalLook
+from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
+from outcrop.mapping.occupancy import MappingConfig, Occupancy, OccupancyMap
+from outcrop.mapping.unseen_pad import grow_into_unseen
+from outcrop.perception.filters import DepthFilterConfig, filter_depth
+from outcrop.perception.frame import DepthFrame, SensorModel
+from outcrop.planning.box_geometry import BoxGeometry, BoxProblem
+from outcrop.planning.field import SigmoidField, segments_clear
+from outcrop.planning.planner import PlannerConfig, PlanOutcome, build_field, plan_scene
+from outcrop.planning.result import PlanStatus
 
 __all__ = ["Command", "Navigator", "NavigatorConfig", "PlanEvent"]
 

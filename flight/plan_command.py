@@ -7,10 +7,16 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from planning.ompl_planner import OmplConfig
-from planning.planner import PlannerConfig, PlanOutcome, build_field, obstacle_boxes, plan_scene
-from planning.result import PlanStatus
-from planning.scene import Scene, SceneError, load_scene
+from outcrop.planning.ompl_planner import OmplConfig
+from outcrop.planning.planner import (
+    PlannerConfig,
+    PlanOutcome,
+    build_field,
+    obstacle_boxes,
+    plan_scene,
+)
+from outcrop.planning.result import PlanStatus
+from outcrop.planning.scene import Scene, SceneError, load_scene
 
 # map voxels are boxes already: the field takes them as they are (any resolution finer
 # than the voxels keeps each box whole)
@@ -38,7 +44,7 @@ def invalid_json(planner: str, status: PlanStatus, reason: str) -> dict:
 
 
 def run_plan(args: argparse.Namespace) -> int:
-    from flight.cli import write_json
+    from outcrop.flight.cli import write_json
 
     try:
         config = PlannerConfig(
@@ -71,7 +77,7 @@ def run_plan(args: argparse.Namespace) -> int:
     result["metrics"].update(extra)
     write_json(result, args.json)
     if args.plot:
-        from planning.plot import plot_paths
+        from outcrop.planning.plot import plot_paths
 
         plot_paths(
             scene,
@@ -94,10 +100,10 @@ def run_plan(args: argparse.Namespace) -> int:
 
 def _map_scene(args: argparse.Namespace) -> tuple[Scene, dict]:
     """The scene of ``outcrop plan --map``; SceneError (INVALID_SCENE) for bad input."""
-    from flight.cli import parse_point
-    from mapping.extract import ExtractionConfig
-    from mapping.occupancy import MapFileError, OccupancyMap
-    from planning.map_scene import scene_from_map
+    from outcrop.flight.cli import parse_point
+    from outcrop.mapping.extract import ExtractionConfig
+    from outcrop.mapping.occupancy import MapFileError, OccupancyMap
+    from outcrop.planning.map_scene import scene_from_map
 
     if not (args.start and args.goal):
         raise SceneError("--map needs --start X,Y,Z and --goal X,Y,Z")

@@ -32,12 +32,12 @@ from typing import IO, TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mapping.occupancy_types import check_points, check_vector
-from perception.dataset_writer import DatasetWriter
-from perception.frame import DepthFrame, SensorModel
+from outcrop.mapping.occupancy_types import check_points, check_vector
+from outcrop.perception.dataset_writer import DatasetWriter
+from outcrop.perception.frame import DepthFrame, SensorModel
 
 if TYPE_CHECKING:
-    from mapping.occupancy import OccupancyMap
+    from outcrop.mapping.occupancy import OccupancyMap
 
 __all__ = [
     "EVENTS_FILE",
@@ -371,7 +371,7 @@ class FlightRecorder:
         """
         self._check_open()
         # Imported here: flight_plots reads recordings back with this module's readers.
-        from flight.flight_plots import check_boxes, check_waypoints, plot_recording
+        from outcrop.flight.flight_plots import check_boxes, check_waypoints, plot_recording
 
         try:
             lo, hi = check_boxes(obstacles_lo_W, obstacles_hi_W)

@@ -19,14 +19,14 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from mapping.extract import ExtractionConfig, ObstacleExtractor
-from mapping.occupancy import MappingConfig, OccupancyMap
-from perception.dataset import DatasetError, DepthDataset
-from perception.filters import DepthFilterConfig, filter_depth
-from planning.map_scene import scene_from_map
-from planning.planner import PlannerConfig, build_field, plan_scene
-from planning.plot import plot_map
-from planning.scene import SceneError
+from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
+from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
+from outcrop.perception.dataset import DatasetError, DepthDataset
+from outcrop.perception.filters import DepthFilterConfig, filter_depth
+from outcrop.planning.map_scene import scene_from_map
+from outcrop.planning.planner import PlannerConfig, build_field, plan_scene
+from outcrop.planning.plot import plot_map
+from outcrop.planning.scene import SceneError
 
 
 def _stats_ms(values: list[float]) -> dict:
@@ -120,8 +120,8 @@ def _plan(
     occupancy: OccupancyMap, start: np.ndarray, goal: Sequence[float], clearance_m: float,
     radius_m: float, out_dir: Path,
 ) -> tuple[int, np.ndarray]:  # fmt: skip
-    from flight.cli import write_json
-    from flight.plan_command import invalid_json
+    from outcrop.flight.cli import write_json
+    from outcrop.flight.plan_command import invalid_json
 
     try:
         scene, report = scene_from_map(occupancy, start, goal, radius_m, name="replay")

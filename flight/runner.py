@@ -27,13 +27,13 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flight.link import LinkError, VehicleTelemetry
-from flight.mission import Mission
-from flight.navigator import Command
-from flight.recording import FlightRecorder, TelemetryRow
-from flight.supervisor import Supervisor, SupervisorConfig, Verdict
-from perception.frame import DepthFrame
-from planning.box_geometry import BoxGeometry
+from outcrop.flight.link import LinkError, VehicleTelemetry
+from outcrop.flight.mission import Mission
+from outcrop.flight.navigator import Command
+from outcrop.flight.recording import FlightRecorder, TelemetryRow
+from outcrop.flight.supervisor import Supervisor, SupervisorConfig, Verdict
+from outcrop.perception.frame import DepthFrame
+from outcrop.planning.box_geometry import BoxGeometry
 
 __all__ = ["Clock", "FlightConfig", "FlightResult", "Vehicle", "WallClock", "fly_mission"]
 

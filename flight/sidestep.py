@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flight.mission import SidestepConfig
-from flight.navigator import Command
-from perception.frame import DepthFrame, SensorModel
+from outcrop.flight.mission import SidestepConfig
+from outcrop.flight.navigator import Command
+from outcrop.perception.frame import DepthFrame, SensorModel
 
 __all__ = ["Phase", "SidestepNavigator", "SidestepNavigatorConfig"]
 

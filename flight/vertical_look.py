@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mapping.occupancy import Occupancy, OccupancyMap
-from planning.box_geometry import BoxGeometry
+from outcrop.mapping.occupancy import Occupancy, OccupancyMap
+from outcrop.planning.box_geometry import BoxGeometry
 
 __all__ = ["LookConfig", "Nod", "VerticalLook"]
 

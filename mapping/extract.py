@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mapping.boxes import BlockBoxes, ijk_to_boxes
-from mapping.occupancy import KEY_OFFSET, ChangedRegion, Occupancy, OccupancyMap
+from outcrop.mapping.boxes import BlockBoxes, ijk_to_boxes
+from outcrop.mapping.occupancy import KEY_OFFSET, ChangedRegion, Occupancy, OccupancyMap
 
 UNKNOWN_POLICIES = ("free", "obstacle-in-range")
 

@@ -42,10 +42,10 @@ import numpy as np
 import numpy.typing as npt
 import octomap
 
-from mapping import octree_stream as ots
-from mapping import raycast as rc
-from mapping import voxel_index as vi
-from mapping.occupancy_types import (
+from outcrop.mapping import octree_stream as ots
+from outcrop.mapping import raycast as rc
+from outcrop.mapping import voxel_index as vi
+from outcrop.mapping.occupancy_types import (
     KEY_OFFSET,
     ChangedRegion,
     CropReport,

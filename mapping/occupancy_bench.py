@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from mapping import voxel_index as vi
-from mapping.occupancy import MappingConfig, OccupancyMap, occupied_iou
+from outcrop.mapping import voxel_index as vi
+from outcrop.mapping.occupancy import MappingConfig, OccupancyMap, occupied_iou
 
 Float64Array = npt.NDArray[np.float64]
 Frame = tuple[Float64Array, Float64Array]  # (points_W (N, 3), origin_W (3,)), metres

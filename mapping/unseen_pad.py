@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mapping.occupancy import Occupancy, OccupancyMap
+from outcrop.mapping.occupancy import Occupancy, OccupancyMap
 
 __all__ = ["grow_into_unseen"]
 

@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from mapping.raycast import (
+from outcrop.mapping.raycast import (
     EMPTY,
     KEY_LIMIT,
     KEY_OFFSET,

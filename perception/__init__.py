@@ -7,7 +7,7 @@ triangle mesh with seeded noise), ``filters`` (OpenCV depth filtering), ``datase
 ``teraranger_protocol`` / ``crc`` (the TeraRanger Evo 64px and Evo 60 m serial sensors).
 """
 
-from perception.frame import (
+from outcrop.perception.frame import (
     SENSORS,
     DepthFrame,
     Intrinsics,

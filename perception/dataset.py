@@ -54,8 +54,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perception.frame import DepthFrame, Intrinsics, SensorModel, radial_to_depth
-from perception.poses import PoseTable, read_groundtruth
+from outcrop.perception.frame import DepthFrame, Intrinsics, SensorModel, radial_to_depth
+from outcrop.perception.poses import PoseTable, read_groundtruth
 
 __all__ = [
     "INCOMPLETE_MARKER",

@@ -15,9 +15,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perception.dataset import INCOMPLETE_MARKER, DatasetError, DatasetSensor, check_rigid
-from perception.frame import DepthFrame, SensorModel
-from perception.poses import format_pose_line
+from outcrop.perception.dataset import INCOMPLETE_MARKER, DatasetError, DatasetSensor, check_rigid
+from outcrop.perception.frame import DepthFrame, SensorModel
+from outcrop.perception.poses import format_pose_line
 
 __all__ = ["DatasetWriter"]
 

@@ -30,8 +30,8 @@ import numpy as np
 import open3d as o3d
 from numpy.typing import ArrayLike, NDArray
 
-from perception.frame import DepthFrame, Intrinsics
-from perception.poses import PoseTable, read_groundtruth
+from outcrop.perception.frame import DepthFrame, Intrinsics
+from outcrop.perception.poses import PoseTable, read_groundtruth
 
 __all__ = ["RSBagSource", "RealSenseCamera", "RealSenseError", "depth_frame_from_rgbd"]
 

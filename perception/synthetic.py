@@ -26,7 +26,7 @@ import numpy as np
 import open3d as o3d
 from numpy.typing import ArrayLike, NDArray
 
-from perception.frame import DepthFrame, SensorModel
+from outcrop.perception.frame import DepthFrame, SensorModel
 
 NOISE_KINDS = ("none", "realsense", "tof")
 

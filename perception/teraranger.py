@@ -24,7 +24,7 @@ from typing import Any, Generic, TypeVar
 
 import serial
 
-from perception.teraranger_protocol import (
+from outcrop.perception.teraranger_protocol import (
     AckResult,
     AckStatus,
     Evo60mCommand,

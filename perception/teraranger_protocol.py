@@ -33,8 +33,8 @@ from typing import Any, Generic, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from perception.crc import crc8, crc32_mpeg2
-from perception.frame import DepthFrame, radial_to_depth, sensor_model
+from outcrop.perception.crc import crc8, crc32_mpeg2
+from outcrop.perception.frame import DepthFrame, radial_to_depth, sensor_model
 
 F = TypeVar("F")
 

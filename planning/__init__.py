@@ -9,6 +9,6 @@ planner and the one entry point, :func:`planning.planner.plan_scene`), ``metrics
 ``scenarios`` and ``benchmark`` (``outcrop bench planners``), ``plot``.
 """
 
-from planning.result import PlanResult, PlanStatus
+from outcrop.planning.result import PlanResult, PlanStatus
 
 __all__ = ["PlanResult", "PlanStatus"]

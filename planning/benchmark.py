@@ -20,13 +20,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from planning.field import FieldConfig, SigmoidField
-from planning.moving_points import MovingPointsConfig
-from planning.ompl_planner import PLANNER_NAMES, OmplConfig
-from planning.planner import PlannerConfig, build_field, obstacle_boxes, plan_scene
-from planning.safe_zone import SafeZoneConfig
-from planning.scenarios import FAMILIES, generate
-from planning.scene import Scene, scene_from_dict
+from outcrop.planning.field import FieldConfig, SigmoidField
+from outcrop.planning.moving_points import MovingPointsConfig
+from outcrop.planning.ompl_planner import PLANNER_NAMES, OmplConfig
+from outcrop.planning.planner import PlannerConfig, build_field, obstacle_boxes, plan_scene
+from outcrop.planning.safe_zone import SafeZoneConfig
+from outcrop.planning.scenarios import FAMILIES, generate
+from outcrop.planning.scene import Scene, scene_from_dict
 
 AO_PLANNER = PLANNER_NAMES[1]
 BENCH_PLANNERS = (
@@ -321,6 +321,6 @@ def _f(v: float | None, digits: int) -> str:
 
 
 def _plot_family(scene: Scene, fld: SigmoidField, paths: list, png: Path) -> None:
-    from planning.plot import plot_paths
+    from outcrop.planning.plot import plot_paths
 
     plot_paths(scene, obstacle_boxes(fld), paths, png, f"{scene.name}: every planner")

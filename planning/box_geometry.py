@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planning.field import FieldConfig, SigmoidField, box_distance_at, check_points
+from outcrop.planning.field import FieldConfig, SigmoidField, box_distance_at, check_points
 
 __all__ = ["BoxGeometry", "BoxProblem"]
 

@@ -33,8 +33,14 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planning import voxelize
-from planning.scene import BoxObstacle, CylinderObstacle, MeshObstacle, Obstacle, SphereObstacle
+from outcrop.planning import voxelize
+from outcrop.planning.scene import (
+    BoxObstacle,
+    CylinderObstacle,
+    MeshObstacle,
+    Obstacle,
+    SphereObstacle,
+)
 
 __all__ = ["SceneGeometry"]
 
@@ -315,7 +321,9 @@ class SceneGeometry:
 
         meshes = [ob for ob in self._obstacles if isinstance(ob, MeshObstacle)]
         if meshes:
-            from planning.mesh_io import MeshDistance  # imports open3d (~1 s): only if needed
+            from outcrop.planning.mesh_io import (
+                MeshDistance,  # imports open3d (~1 s): only if needed
+            )
 
             self._meshes = [MeshDistance(ob.vertices_W, ob.triangles) for ob in meshes]
         else:

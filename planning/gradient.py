@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from planning.field import SigmoidField
-from planning.result import PlanResult, PlanStatus
+from outcrop.planning.field import SigmoidField
+from outcrop.planning.result import PlanResult, PlanStatus
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mapping.extract import ExtractionConfig, ObstacleExtractor
-from mapping.occupancy import OccupancyMap
-from planning.scene import BoxObstacle, Scene, SceneError
+from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.planning.scene import BoxObstacle, Scene, SceneError
 
 
 @dataclass(frozen=True)

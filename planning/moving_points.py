@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planning.field import SigmoidField
-from planning.result import PlanResult, PlanStatus
+from outcrop.planning.field import SigmoidField
+from outcrop.planning.result import PlanResult, PlanStatus
 
 VARIANTS = ("ring", "independent")
 

@@ -51,7 +51,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from planning.result import PlanResult, PlanStatus
+from outcrop.planning.result import PlanResult, PlanStatus
 
 __all__ = ["PLANNER_NAMES", "OmplConfig", "plan_ompl", "segment_points"]
 

@@ -19,16 +19,16 @@ from dataclasses import field as dc_field
 import numpy as np
 from numpy.typing import NDArray
 
-from planning.box_geometry import BoxProblem
-from planning.field import FieldConfig, SigmoidField, segments_clear
-from planning.gradient import GradientConfig, plan_gradient
-from planning.metrics import PathMetrics, path_length, path_metrics, sample_path
-from planning.moving_points import MovingPointsConfig, plan_moving_points
-from planning.ompl_planner import OmplConfig, plan_ompl
-from planning.postprocess import shortcut, smooth
-from planning.result import PlanResult, PlanStatus
-from planning.safe_zone import SafeZoneConfig, plan_safe_zone
-from planning.scene import Scene
+from outcrop.planning.box_geometry import BoxProblem
+from outcrop.planning.field import FieldConfig, SigmoidField, segments_clear
+from outcrop.planning.gradient import GradientConfig, plan_gradient
+from outcrop.planning.metrics import PathMetrics, path_length, path_metrics, sample_path
+from outcrop.planning.moving_points import MovingPointsConfig, plan_moving_points
+from outcrop.planning.ompl_planner import OmplConfig, plan_ompl
+from outcrop.planning.postprocess import shortcut, smooth
+from outcrop.planning.result import PlanResult, PlanStatus
+from outcrop.planning.safe_zone import SafeZoneConfig, plan_safe_zone
+from outcrop.planning.scene import Scene
 
 PLANNERS = ("safe-zone", "moving-points", "gradient", "ompl")
 

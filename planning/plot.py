@@ -19,7 +19,7 @@ from matplotlib.collections import PatchCollection  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from planning.scene import Scene  # noqa: E402
+from outcrop.planning.scene import Scene  # noqa: E402
 
 
 def draw_boxes(

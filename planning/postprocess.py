@@ -15,7 +15,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from planning.field import SigmoidField, segment_clear
+from outcrop.planning.field import SigmoidField, segment_clear
 
 
 def shortcut(path_W: NDArray[np.float64], field: SigmoidField, min_distance_m: float) -> NDArray:

@@ -28,8 +28,8 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
-from planning.field import SigmoidField, field_at, segment_clear
-from planning.result import PlanResult, PlanStatus
+from outcrop.planning.field import SigmoidField, field_at, segment_clear
+from outcrop.planning.result import PlanResult, PlanStatus
 
 _EXACT, _NO_PROGRESS, _TIMEOUT, _OSCILLATING = 0, 1, 2, 3
 

@@ -33,10 +33,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planning.result import PlanStatus
+from outcrop.planning.result import PlanStatus
 
 if TYPE_CHECKING:
-    from planning.geometry import SceneGeometry
+    from outcrop.planning.geometry import SceneGeometry
 
 __all__ = [
     "BoxObstacle",
@@ -242,7 +242,7 @@ def load_mesh_obstacle(path: str | Path) -> MeshObstacle:
     SceneError
         When the file is missing, unreadable or holds no triangles.
     """
-    from planning.mesh_io import load_triangle_mesh  # imports open3d (~1 s): only if needed
+    from outcrop.planning.mesh_io import load_triangle_mesh  # imports open3d (~1 s): only if needed
 
     path = Path(path)
     try:
@@ -289,7 +289,7 @@ class Scene:
     geometry: SceneGeometry = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        from planning.geometry import SceneGeometry  # geometry imports this module
+        from outcrop.planning.geometry import SceneGeometry  # geometry imports this module
 
         lo = _vec3(self.bounds_min_W, "bounds.min")
         hi = _vec3(self.bounds_max_W, "bounds.max")

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from planning.scene import (
+from outcrop.planning.scene import (
     BoxObstacle,
     CylinderObstacle,
     MeshObstacle,

@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from mapping.boxes import merge_voxels_zyx
+from outcrop.mapping.boxes import merge_voxels_zyx
 
 Boxes = tuple[NDArray[np.float64], NDArray[np.float64]]
 SignedDistanceFn = Callable[[NDArray[np.float64]], NDArray[np.float64]]

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from flight.bench_mapping import (
+from outcrop.flight.bench_mapping import (
     VGA_SENSOR,
     Flyby,
     bench_sensors,
@@ -24,11 +24,11 @@ from flight.bench_mapping import (
     thin_points,
     voxel_tolerance_m,
 )
-from mapping.occupancy import MappingConfig, OccupancyMap, keys_to_coords
-from perception.frame import sensor_model
-from perception.synthetic import NoiseConfig, SyntheticDepthCamera
-from planning.scene import scene_from_dict
-from planning.tessellate import scene_triangles
+from outcrop.mapping.occupancy import MappingConfig, OccupancyMap, keys_to_coords
+from outcrop.perception.frame import sensor_model
+from outcrop.perception.synthetic import NoiseConfig, SyntheticDepthCamera
+from outcrop.planning.scene import scene_from_dict
+from outcrop.planning.tessellate import scene_triangles
 
 
 def wall_sd(p):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mapping.boxes import BlockBoxes, ijk_to_boxes, merge_voxels
+from outcrop.mapping.boxes import BlockBoxes, ijk_to_boxes, merge_voxels
 
 
 def rebuild(lo, hi, shape):

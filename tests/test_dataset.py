@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from perception.dataset import (
+from outcrop.perception.dataset import (
     INCOMPLETE_MARKER,
     DatasetError,
     DatasetReadConfig,
@@ -22,9 +22,9 @@ from perception.dataset import (
     read_dataset,
     read_depth_png,
 )
-from perception.dataset_writer import DatasetWriter
-from perception.frame import DepthFrame, Intrinsics, SensorModel
-from perception.poses import matrix_to_quat_xyzw, quat_xyzw_to_matrix
+from outcrop.perception.dataset_writer import DatasetWriter
+from outcrop.perception.frame import DepthFrame, Intrinsics, SensorModel
+from outcrop.perception.poses import matrix_to_quat_xyzw, quat_xyzw_to_matrix
 
 INTR = Intrinsics(16, 12, 20.0, 20.0, 7.5, 5.5)
 SENSOR = SensorModel("test-cam", INTR, 0.1, 10.0, False)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mapping.extract import ExtractionConfig, ObstacleExtractor
-from mapping.occupancy import MappingConfig, OccupancyMap
+from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
+from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
 
 
 def wall(x=3.0, z0=-1.0, z1=2.0, y0=-2.0, y1=2.0, n=120):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planning.field import (
+from outcrop.planning.field import (
     FieldConfig,
     SigmoidField,
     is_segment_clear,

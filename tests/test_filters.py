@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from perception.filters import DepthFilterConfig, filter_depth
+from outcrop.perception.filters import DepthFilterConfig, filter_depth
 
 ONLY_EDGES = DepthFilterConfig(remove_speckles=False, median=False)
 ONLY_SPECKLES = DepthFilterConfig(remove_edge_flyers=False, median=False)

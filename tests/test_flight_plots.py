@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from flight.flight_plots import (
+from outcrop.flight.flight_plots import (
     check_boxes,
     check_waypoints,
     plot_attitude_time,
@@ -16,7 +16,7 @@ from flight.flight_plots import (
     plot_position_time,
     plot_recording,
 )
-from flight.recording import TELEMETRY_HEADER, TelemetryLog
+from outcrop.flight.recording import TELEMETRY_HEADER, TelemetryLog
 
 LO = np.array([[2.0, -1.0, 0.0]])
 HI = np.array([[3.0, 1.0, 2.5]])

@@ -19,13 +19,13 @@ import numpy as np
 import pytest
 from loopback import free_udp_port, wait_within
 
-from flight.sim_vehicle import Px4Mode, SimVehicle, SimVehicleConfig
-from perception.dataset import DepthDataset
-from perception.dataset_writer import INCOMPLETE_MARKER
+from outcrop.flight.sim_vehicle import Px4Mode, SimVehicle, SimVehicleConfig
+from outcrop.perception.dataset import DepthDataset
+from outcrop.perception.dataset_writer import INCOMPLETE_MARKER
 
 pytest.importorskip("mavsdk.asyncio")
 
-from flight.link import VehicleLink  # noqa: E402
+from outcrop.flight.link import VehicleLink  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 OUTCROP = str(Path(sys.executable).with_name("outcrop"))
@@ -235,7 +235,7 @@ def test_goal_in_an_obstacle_refused_before_take_off(tmp_path: Path, hop_scene: 
 
 
 def test_thesis_sidestep_mission_from_the_command_line(tmp_path: Path) -> None:
-    from flight.recording import read_telemetry
+    from outcrop.flight.recording import read_telemetry
 
     out = tmp_path / "r"
     run = outcrop(

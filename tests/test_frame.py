@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from perception.frame import SENSORS, DepthFrame, Intrinsics, radial_to_depth, sensor_model
+from outcrop.perception.frame import SENSORS, DepthFrame, Intrinsics, radial_to_depth, sensor_model
 
 
 def test_back_projection_inverts_the_pinhole_projection():

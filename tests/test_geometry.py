@@ -10,9 +10,9 @@ import pytest
 from conftest import SCENES
 from numpy.typing import NDArray
 
-from planning.geometry import SceneGeometry
-from planning.mesh_io import MeshDistance, is_watertight, load_triangle_mesh
-from planning.scene import (
+from outcrop.planning.geometry import SceneGeometry
+from outcrop.planning.mesh_io import MeshDistance, is_watertight, load_triangle_mesh
+from outcrop.planning.scene import (
     BoxObstacle,
     CylinderObstacle,
     MeshObstacle,

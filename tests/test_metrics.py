@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planning.field import FieldConfig, SigmoidField
-from planning.metrics import (
+from outcrop.planning.field import FieldConfig, SigmoidField
+from outcrop.planning.metrics import (
     oscillation_regions,
     path_length,
     path_metrics,
     sample_path,
     turn_angles_deg,
 )
-from planning.postprocess import shortcut, smooth
+from outcrop.planning.postprocess import shortcut, smooth
 
 
 def test_turn_angles_and_table5_counts():

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flight.mission import Mission, MissionError, load_mission
+from outcrop.flight.mission import Mission, MissionError, load_mission
 
 
 def write(tmp_path: Path, data: object) -> Path:

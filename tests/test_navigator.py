@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
-from flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, body_to_world
-from flight.navigator import Navigator, NavigatorConfig
-from perception.frame import SENSORS, DepthFrame
+from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, body_to_world
+from outcrop.flight.navigator import Navigator, NavigatorConfig
+from outcrop.perception.frame import SENSORS, DepthFrame
 
 LO, HI = np.array([-5.0, -10.0, 0.0]), np.array([20.0, 10.0, 8.0])
 HERE = np.array([0.0, 0.0, 2.0])

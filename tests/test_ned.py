@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from flight.ned import enu2ned, ned2enu, wrap_deg, yaw_enu_rad2ned_deg, yaw_ned_deg2enu_rad
+from outcrop.flight.ned import enu2ned, ned2enu, wrap_deg, yaw_enu_rad2ned_deg, yaw_ned_deg2enu_rad
 
 
 def test_east_is_east_and_up_is_minus_down() -> None:
@@ -50,7 +50,7 @@ def test_bad_shape_is_rejected() -> None:
 
 
 def test_px4_attitude_becomes_flu_roll_and_pitch():
-    from flight.ned import roll_pitch_frd_deg2flu_rad
+    from outcrop.flight.ned import roll_pitch_frd_deg2flu_rad
 
     roll, pitch = roll_pitch_frd_deg2flu_rad(10.0, 20.0)  # right wing down, nose up (FRD)
     assert roll == pytest.approx(np.radians(10.0))  # right wing down stays positive

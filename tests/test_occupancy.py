@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mapping import raycast as rc
-from mapping.occupancy import (
+from outcrop.mapping import raycast as rc
+from outcrop.mapping.occupancy import (
     MapFileError,
     MappingConfig,
     Occupancy,
@@ -19,7 +19,7 @@ from mapping.occupancy import (
     keys_to_coords,
     occupied_iou,
 )
-from mapping.occupancy_bench import backproject, room_sequence
+from outcrop.mapping.occupancy_bench import backproject, room_sequence
 
 RES = 0.1
 

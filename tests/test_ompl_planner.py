@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from planning.ompl_planner import PLANNER_NAMES, OmplConfig, plan_ompl, segment_points
-from planning.result import PlanStatus
+from outcrop.planning.ompl_planner import PLANNER_NAMES, OmplConfig, plan_ompl, segment_points
+from outcrop.planning.result import PlanStatus
 
 MIN_CLEARANCE_M = 0.5
 
@@ -312,7 +312,7 @@ def test_segment_points_cover_the_segment_at_the_resolution():
 def test_no_nanobind_leak_report_at_exit():
     script = textwrap.dedent("""
         import numpy as np
-        from planning.ompl_planner import OmplConfig, plan_ompl
+        from outcrop.planning.ompl_planner import OmplConfig, plan_ompl
 
         def fn(p):
             p = np.asarray(p).reshape(-1, 3)

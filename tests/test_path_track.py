@@ -6,7 +6,14 @@ import math
 
 import numpy as np
 
-from flight.path_track import arc_lengths, level, point_at, project, tangent, turn_speed_limit
+from outcrop.flight.path_track import (
+    arc_lengths,
+    level,
+    point_at,
+    project,
+    tangent,
+    turn_speed_limit,
+)
 
 # east 4 m, then north 2 m: one right-angle turn at s = 4
 PATH = np.array([[0.0, 0.0, 1.0], [4.0, 0.0, 1.0], [4.0, 2.0, 1.0]])

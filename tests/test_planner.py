@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
-from planning.metrics import path_metrics
-from planning.planner import PlannerConfig, build_field, plan_scene
-from planning.result import PlanStatus
-from planning.scenarios import generate
-from planning.scene import load_scene, scene_from_dict
+from outcrop.planning.metrics import path_metrics
+from outcrop.planning.planner import PlannerConfig, build_field, plan_scene
+from outcrop.planning.result import PlanStatus
+from outcrop.planning.scenarios import generate
+from outcrop.planning.scene import load_scene, scene_from_dict
 
 CLEARANCE = 0.5
 

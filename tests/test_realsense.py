@@ -15,7 +15,7 @@ import pytest
 
 o3d = pytest.importorskip("open3d")
 
-from perception.realsense import (  # noqa: E402
+from outcrop.perception.realsense import (  # noqa: E402
     RealSenseCamera,
     RealSenseError,
     RSBagSource,

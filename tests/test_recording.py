@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from flight.recording import (
+from outcrop.flight.recording import (
     EVENTS_FILE,
     PLANS_FILE,
     TELEMETRY_FILE,
@@ -20,10 +20,10 @@ from flight.recording import (
     read_plans,
     read_telemetry,
 )
-from mapping.occupancy import OccupancyMap
-from mapping.occupancy_types import MappingConfig
-from perception.dataset import INCOMPLETE_MARKER, DepthDataset
-from perception.frame import SENSORS, DepthFrame
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import MappingConfig
+from outcrop.perception.dataset import INCOMPLETE_MARKER, DepthDataset
+from outcrop.perception.frame import SENSORS, DepthFrame
 
 SENSOR = SENSORS["terabee-3dcam"]
 # Forward-looking camera: optical z = body x (forward), optical x = -body y, optical y = -body z.

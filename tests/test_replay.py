@@ -7,12 +7,12 @@ import json
 import numpy as np
 import pytest
 
-from flight.cli import main
-from perception.dataset_writer import DatasetWriter
-from perception.frame import sensor_model
-from perception.synthetic import NoiseConfig, SyntheticDepthCamera, look_at
-from planning.scene import scene_from_dict
-from planning.tessellate import scene_triangles
+from outcrop.flight.cli import main
+from outcrop.perception.dataset_writer import DatasetWriter
+from outcrop.perception.frame import sensor_model
+from outcrop.perception.synthetic import NoiseConfig, SyntheticDepthCamera, look_at
+from outcrop.planning.scene import scene_from_dict
+from outcrop.planning.tessellate import scene_triangles
 
 PLAN_KEYS = {"status", "planner", "fallback", "path", "length_m", "min_clearance_m", "time_ms",
              "metrics"}  # fmt: skip
@@ -92,9 +92,9 @@ def test_the_kitchen_surfaces_stay_thin_when_fused_from_many_frames(shared_data)
     (median 5, p90 8 measured) and fails this test."""
     from dataclasses import replace
 
-    from mapping.occupancy import MappingConfig, Occupancy, OccupancyMap, coords_to_keys
-    from perception.dataset import DepthDataset
-    from perception.filters import DepthFilterConfig, filter_depth
+    from outcrop.mapping.occupancy import MappingConfig, Occupancy, OccupancyMap, coords_to_keys
+    from outcrop.perception.dataset import DepthDataset
+    from outcrop.perception.filters import DepthFilterConfig, filter_depth
 
     res = 0.05
     occ = OccupancyMap(MappingConfig(resolution_m=res, max_range_m=5.0))

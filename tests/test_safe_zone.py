@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planning.field import FieldConfig, SigmoidField
-from planning.gradient import GradientConfig, plan_gradient
-from planning.metrics import oscillation_regions, path_length
-from planning.moving_points import MovingPointsConfig, plan_moving_points
-from planning.result import PlanStatus
-from planning.safe_zone import SafeZoneConfig, plan_safe_zone
+from outcrop.planning.field import FieldConfig, SigmoidField
+from outcrop.planning.gradient import GradientConfig, plan_gradient
+from outcrop.planning.metrics import oscillation_regions, path_length
+from outcrop.planning.moving_points import MovingPointsConfig, plan_moving_points
+from outcrop.planning.result import PlanStatus
+from outcrop.planning.safe_zone import SafeZoneConfig, plan_safe_zone
 
 CFG = FieldConfig()
 KEEP = 0.85  # vehicle radius 0.35 m + clearance 0.5 m

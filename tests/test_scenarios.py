@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from planning.scenarios import (
+from outcrop.planning.scenarios import (
     ENDPOINT_CLEARANCE_M,
     FAMILIES,
     PATH_CLEARANCE_M,

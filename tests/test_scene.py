@@ -14,8 +14,8 @@ import pytest
 import yaml
 from conftest import SCENES
 
-from planning.result import PlanStatus
-from planning.scene import (
+from outcrop.planning.result import PlanStatus
+from outcrop.planning.scene import (
     BoxObstacle,
     CylinderObstacle,
     MeshObstacle,

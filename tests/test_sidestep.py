@@ -9,15 +9,20 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, SceneDepthSensor, body_to_world
-from flight.lockstep import LockstepVehicle
-from flight.mission import Mission, SidestepConfig
-from flight.navigator import Command
-from flight.runner import FlightConfig, FlightResult, fly_mission
-from flight.sidestep import Phase, SidestepNavigator
-from flight.sim_vehicle import SimVehicle, SimVehicleConfig
-from perception.frame import SENSORS, DepthFrame
-from planning.scene import Scene, scene_from_dict
+from outcrop.flight.depth_sensor import (
+    FORWARD_CAM2BODY,
+    DepthSensorConfig,
+    SceneDepthSensor,
+    body_to_world,
+)
+from outcrop.flight.lockstep import LockstepVehicle
+from outcrop.flight.mission import Mission, SidestepConfig
+from outcrop.flight.navigator import Command
+from outcrop.flight.runner import FlightConfig, FlightResult, fly_mission
+from outcrop.flight.sidestep import Phase, SidestepNavigator
+from outcrop.flight.sim_vehicle import SimVehicle, SimVehicleConfig
+from outcrop.perception.frame import SENSORS, DepthFrame
+from outcrop.planning.scene import Scene, scene_from_dict
 
 BEAM = SENSORS["teraranger-evo-60m"]
 DT_S = 0.05

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flight.supervisor import Supervisor, SupervisorConfig, Verdict
+from outcrop.flight.supervisor import Supervisor, SupervisorConfig, Verdict
 
 LO, HI = np.array([-5.0, -5.0, 0.0]), np.array([5.0, 5.0, 5.0])
 HERE = np.array([0.0, 0.0, 2.0])

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
-from perception.frame import sensor_model
-from perception.synthetic import NoiseConfig, SyntheticDepthCamera, look_at
-from planning.scene import load_scene, scene_from_dict
-from planning.tessellate import scene_triangles
+from outcrop.perception.frame import sensor_model
+from outcrop.perception.synthetic import NoiseConfig, SyntheticDepthCamera, look_at
+from outcrop.planning.scene import load_scene, scene_from_dict
+from outcrop.planning.tessellate import scene_triangles
 
 NO_NOISE = NoiseConfig(kind="none")
 

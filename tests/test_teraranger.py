@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 import serial
 
-from perception.crc import crc8, crc32_mpeg2
-from perception.frame import sensor_model
-from perception.teraranger import (
+from outcrop.perception.crc import crc8, crc32_mpeg2
+from outcrop.perception.frame import sensor_model
+from outcrop.perception.teraranger import (
     AckResult,
     AckStatus,
     Evo60m,

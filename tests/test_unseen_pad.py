@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from mapping.occupancy import MappingConfig, OccupancyMap
-from mapping.unseen_pad import grow_into_unseen
+from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
+from outcrop.mapping.unseen_pad import grow_into_unseen
 
 LO, HI = np.array([0.0, -10.0, 0.0]), np.array([20.0, 10.0, 8.0])
 BOX_LO, BOX_HI = np.array([[9.8, -3.0, 2.6]]), np.array([[10.2, 3.0, 3.4]])

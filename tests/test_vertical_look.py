@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from flight.vertical_look import LookConfig, Nod, VerticalLook
-from mapping.occupancy import MappingConfig, OccupancyMap
-from planning.box_geometry import BoxGeometry
+from outcrop.flight.vertical_look import LookConfig, Nod, VerticalLook
+from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
+from outcrop.planning.box_geometry import BoxGeometry
 
 LO, HI = np.array([0.0, -10.0, 0.0]), np.array([20.0, 10.0, 8.0])
 # two posts at x = 10, 1.5 m either side of the line y = 0 (an opening 3 m wide)

@@ -10,9 +10,9 @@ import pytest
 from conftest import SCENES
 from numpy.typing import NDArray
 
-from planning import voxelize
-from planning.geometry import SceneGeometry
-from planning.scene import (
+from outcrop.planning import voxelize
+from outcrop.planning.geometry import SceneGeometry
+from outcrop.planning.scene import (
     BoxObstacle,
     CylinderObstacle,
     MeshObstacle,
