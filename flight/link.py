@@ -32,8 +32,9 @@ from outcrop.flight.ned import (
     yaw_enu_rad2ned_deg,
     yaw_ned_deg2enu_rad,
 )
+from outcrop.flight.vehicle import LinkError, VehicleTelemetry
 
-__all__ = ["LinkConfig", "LinkError", "VehicleLink", "VehicleTelemetry", "quiet_mavsdk_log"]
+__all__ = ["LinkConfig", "VehicleLink", "quiet_mavsdk_log"]
 
 T = TypeVar("T")
 
@@ -43,23 +44,6 @@ def quiet_mavsdk_log() -> None:
     from mavsdk.logging import LogLevel, log_subscribe
 
     log_subscribe(lambda level, _message, _file, _line: level < LogLevel.WARN)
-
-
-class LinkError(RuntimeError):
-    """A vehicle-link operation failed.
-
-    Parameters
-    ----------
-    message : str
-        One line saying what failed and why.
-    result : str
-        Name of the MAVSDK result (or of the link's own reason, e.g. ``"TIMEOUT"``,
-        ``"NO_AUTOPILOT"``, ``"NOT_HEALTHY"``, ``"STREAM_CUT"``) that caused the failure.
-    """
-
-    def __init__(self, message: str, result: str) -> None:
-        super().__init__(message)
-        self.result = result
 
 
 @dataclass(frozen=True)
@@ -99,51 +83,6 @@ def _frozen_vector(values: ArrayLike) -> NDArray[np.float64]:
     array = np.array(values, dtype=np.float64)
     array.flags.writeable = False
     return array
-
-
-@dataclass(frozen=True)
-class VehicleTelemetry:
-    """A snapshot of the vehicle state, in world ENU.
-
-    Values are MAVSDK's latest cached ones; before any data arrived they are NaN / False.
-
-    Attributes
-    ----------
-    position_W : ndarray, shape (3,), float64
-        Position in world ENU, metres (origin: PX4's local origin, about home).
-    velocity_W : ndarray, shape (3,), float64
-        Velocity in world ENU, m/s.
-    roll_rad : float
-        Roll of body FLU about its x axis (forward), radians, right side up = 0.
-    pitch_rad : float
-        Pitch of body FLU about its y axis (left), radians; nose down is positive.
-    yaw_enu_rad : float
-        Heading in world ENU, radians, counter-clockwise from east, in ``[-pi, pi)``.
-    flight_mode : str
-        MAVSDK flight-mode name, e.g. ``"HOLD"``, ``"OFFBOARD"``, ``"LAND"``.
-    is_armed : bool
-        True when the motors are armed.
-    is_in_air : bool
-        True when PX4 reports the vehicle in the air.
-    landed_state : str
-        ``"ON_GROUND"``, ``"TAKING_OFF"``, ``"IN_AIR"``, ``"LANDING"`` or ``"UNKNOWN"``.
-    battery_fraction : float
-        Remaining battery charge, 0..1 (NaN if unknown).
-    relative_altitude_m : float
-        Height above home, metres (from the global position).
-    """
-
-    position_W: NDArray[np.float64]
-    velocity_W: NDArray[np.float64]
-    roll_rad: float
-    pitch_rad: float
-    yaw_enu_rad: float
-    flight_mode: str
-    is_armed: bool
-    is_in_air: bool
-    landed_state: str
-    battery_fraction: float
-    relative_altitude_m: float
 
 
 def _check_vector(values: ArrayLike, name: str) -> NDArray[np.float64]:

@@ -39,6 +39,7 @@ from outcrop.flight.path_track import (
     tangent,
     turn_speed_limit,
 )
+from outcrop.flight.strategy import Command, PlanEvent
 from outcrop.flight.vertical_look import LookConfig, Nod, VerticalLook
 from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
 from outcrop.mapping.occupancy import MappingConfig, Occupancy, OccupancyMap
@@ -50,7 +51,7 @@ from outcrop.planning.field import SigmoidField, segments_clear
 from outcrop.planning.planner import PlannerConfig, PlanOutcome, build_field, plan_scene
 from outcrop.planning.result import PlanStatus
 
-__all__ = ["Command", "Navigator", "NavigatorConfig", "PlanEvent"]
+__all__ = ["Navigator", "NavigatorConfig"]
 
 _GATE_STEP_M = 0.2  # spacing of the path samples searched for openings
 
@@ -132,36 +133,6 @@ class NavigatorConfig:
         for name, value in vars(self).items():
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-
-
-@dataclass(frozen=True)
-class PlanEvent:
-    """One planning call: when, from where, its result."""
-
-    time_s: float
-    start_W: NDArray[np.float64]
-    goal_W: NDArray[np.float64]
-    path_W: NDArray[np.float64]
-    status: str
-    fallback: str | None
-    time_ms: float
-    reason: str | None
-    trigger: str
-
-
-@dataclass(frozen=True)
-class Command:
-    """What to send now, world ENU: position set point, velocity feed-forward, yaw.
-
-    ``path_ok`` is False when no usable path exists (the supervisor brakes);
-    ``plan`` is the planning call made in this update, if any.
-    """
-
-    position_W: NDArray[np.float64]
-    velocity_W: NDArray[np.float64]
-    yaw_rad: float
-    path_ok: bool
-    plan: PlanEvent | None = None
 
 
 class Navigator:

@@ -9,7 +9,8 @@ What ``outcrop fly`` writes and ``outcrop replay`` reads back::
       events.jsonl     one JSON object per failsafe event: time, kind, cause
       map.bt           the occupancy map at the end (OctoMap binary)
       flight.json      the flight summary (``outcrop fly --json``)
-      flight_path.png, flight_xyz.png, flight_attitude.png   (flight.flight_plots)
+      flight_path.png, flight_xyz.png, flight_attitude.png   (drawn by the command that
+                       finishes the flight: outcrop.flight.cli.flight_plots)
       INCOMPLETE       present until :meth:`FlightRecorder.finish` has written everything
 
 Every line is flushed as it is written, so a killed process keeps what it recorded (and
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -350,12 +352,7 @@ class FlightRecorder:
         self._write(self._events, json.dumps(obj) + "\n")
 
     def finish(
-        self,
-        summary: dict,
-        occupancy: OccupancyMap,
-        obstacles_lo_W: ArrayLike,
-        obstacles_hi_W: ArrayLike,
-        waypoints_W: ArrayLike,
+        self, summary: dict, occupancy: OccupancyMap, draw: Callable[[Path], object] | None = None
     ) -> None:
         """Complete the recording: map.bt, flight.json, the pictures, then drop the marker.
 
@@ -363,23 +360,19 @@ class FlightRecorder:
         ----------
         summary : the ``outcrop fly --json`` summary, written as given (indent 1)
         occupancy : the map at the end of the flight, saved as map.bt
-        obstacles_lo_W, obstacles_hi_W : (K, 3) float64, metres, world ENU
-            Corners of the obstacle boxes drawn in flight_path.png (K may be 0).
-        waypoints_W : (M, 3) float64, metres, world ENU; the last one is the goal
+        draw : called with the recording's folder once its files are complete, before the
+            marker goes: the pictures (``outcrop fly`` draws them with
+            :func:`outcrop.flight.cli.flight_plots.plot_recording`).
 
         If anything fails the recording is aborted (marker kept) and the error re-raised.
         """
         self._check_open()
-        # Imported here: flight_plots reads recordings back with this module's readers.
-        from outcrop.flight.flight_plots import check_boxes, check_waypoints, plot_recording
-
         try:
-            lo, hi = check_boxes(obstacles_lo_W, obstacles_hi_W)
-            waypoints = check_waypoints(waypoints_W)
             occupancy.save(self.root / "map.bt")
             (self.root / "flight.json").write_text(json.dumps(summary, indent=1) + "\n")
             self._close_files()
-            plot_recording(self.root, lo, hi, waypoints)
+            if draw is not None:
+                draw(self.root)
         except BaseException:
             self.abort()
             raise

@@ -22,101 +22,26 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
-from outcrop.flight.link import LinkError, VehicleTelemetry
 from outcrop.flight.mission import Mission
-from outcrop.flight.navigator import Command
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
+from outcrop.flight.strategy import Command, Strategy
 from outcrop.flight.supervisor import Supervisor, SupervisorConfig, Verdict
-from outcrop.perception.frame import DepthFrame
+from outcrop.flight.vehicle import (
+    ClearanceProbe,
+    Clock,
+    CrashProbe,
+    DepthSource,
+    LinkError,
+    Vehicle,
+    VehicleTelemetry,
+)
 from outcrop.planning.box_geometry import BoxGeometry
 
-__all__ = ["Clock", "FlightConfig", "FlightResult", "Vehicle", "WallClock", "fly_mission"]
-
-
-class Vehicle(Protocol):
-    """What the runner asks of a vehicle (world ENU, see :class:`flight.link.VehicleLink`)."""
-
-    async def wait_healthy(self, timeout_s: float) -> None: ...
-    async def arm(self) -> None: ...
-    async def takeoff(self, altitude_m: float, timeout_s: float) -> None: ...
-    async def start_offboard(self, position_W: ArrayLike, yaw_enu_rad: float) -> None: ...
-    async def set_position_velocity(
-        self, position_W: ArrayLike, velocity_W: ArrayLike, yaw_enu_rad: float
-    ) -> None: ...
-    async def land(self, timeout_s: float) -> None: ...
-    async def return_to_launch(self) -> None: ...
-    async def telemetry(self) -> VehicleTelemetry: ...
-
-
-class StrategyConfig(Protocol):
-    @property
-    def vehicle_radius_m(self) -> float: ...
-    @property
-    def clearance_m(self) -> float: ...
-
-
-class Strategy(Protocol):
-    """How the vehicle gets to a goal: :class:`flight.navigator.Navigator` (map and plan) or
-    :class:`flight.sidestep.SidestepNavigator` (the thesis's reactive mode)."""
-
-    bounds_min_W: NDArray[np.float64]
-    bounds_max_W: NDArray[np.float64]
-    n_plans: int
-    n_fallbacks: int
-    cruise_speed_m_s: float
-
-    @property
-    def config(self) -> StrategyConfig: ...
-    def fuse(self, frame: DepthFrame) -> None: ...
-    def set_goal(self, goal_W: ArrayLike) -> None: ...
-    def brake(self) -> None: ...
-    def distance_to_goal(self, position_W: NDArray[np.float64]) -> float: ...
-    def update(
-        self,
-        now_s: float,
-        position_W: NDArray[np.float64],
-        velocity_W: NDArray[np.float64],
-        yaw_rad: float,
-        dt_s: float,
-    ) -> Command: ...
-
-
-class Clock(Protocol):
-    """Mission time [s]: the wall clock, or the simulator's in lock-step."""
-
-    def now(self) -> float: ...
-    async def sleep_until(self, time_s: float) -> None: ...
-
-
-class WallClock:
-    """Monotonic wall-clock time."""
-
-    def now(self) -> float:
-        return time.monotonic()
-
-    async def sleep_until(self, time_s: float) -> None:
-        import asyncio
-
-        await asyncio.sleep(max(0.0, time_s - time.monotonic()))
-
-
-class DepthSource(Protocol):
-    """The on-board depth sensor, asked for a frame at the vehicle's state."""
-
-    def due(self, time_s: float) -> bool: ...
-    def capture(
-        self,
-        time_s: float,
-        position_W: NDArray[np.float64],
-        roll_rad: float,
-        pitch_rad: float,
-        yaw_rad: float,
-    ) -> DepthFrame | None: ...
+__all__ = ["FlightConfig", "FlightResult", "fly_mission"]
 
 
 @dataclass(frozen=True)
@@ -183,8 +108,6 @@ class FlightResult:
 
 
 Progress = Callable[[str], None]
-ClearanceProbe = Callable[[NDArray[np.float64]], float]
-CrashProbe = Callable[[], str | None]
 
 
 def print_progress(line: str) -> None:

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from outcrop.flight.mission import SidestepConfig
-from outcrop.flight.navigator import Command
+from outcrop.flight.strategy import Command
 from outcrop.perception.frame import DepthFrame, SensorModel
 
 __all__ = ["Phase", "SidestepNavigator", "SidestepNavigatorConfig"]

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from outcrop.flight.bench_mapping import (
+from outcrop.flight.bench.mapping import (
     VGA_SENSOR,
     Flyby,
     bench_sensors,

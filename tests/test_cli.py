@@ -9,7 +9,7 @@ import sys
 import pytest
 from conftest import SCENES
 
-from outcrop.flight.cli import main
+from outcrop.flight.cli.main import main
 
 PLAN_KEYS = {
     "status",
@@ -97,7 +97,7 @@ def test_bench_planners_writes_a_report(tmp_path, capsys):
 def test_the_console_command_exits_cleanly_without_noise(tmp_path):
     out = tmp_path / "p.json"
     proc = subprocess.run(
-        [sys.executable, "-m", "outcrop.flight.cli", "plan", str(SCENES / "window_wall.json"),
+        [sys.executable, "-m", "outcrop.flight.cli.main", "plan", str(SCENES / "window_wall.json"),
          "--json", str(out)], capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
+from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
-from outcrop.flight.lockstep import fly_scene_lockstep
 from outcrop.flight.mission import Mission
 from outcrop.flight.navigator import Navigator, NavigatorConfig
 from outcrop.flight.runner import FlightConfig, FlightResult
-from outcrop.flight.sim_vehicle import LandedState, Px4Mode, SimVehicle
+from outcrop.flight.sim.vehicle import LandedState, Px4Mode, SimVehicle
 from outcrop.perception.frame import DepthFrame
 from outcrop.planning.scene import Scene, load_scene, scene_from_dict
 
@@ -93,13 +93,13 @@ def test_depth_stopping_mid_flight_brakes_holds_and_resumes(pillars: Scene) -> N
     speeds: list[tuple[float, float]] = []
 
     async def run() -> tuple[FlightResult, SimVehicle]:
-        from outcrop.flight.lockstep import (
+        from outcrop.flight.runner import fly_mission
+        from outcrop.flight.sim.lockstep import (
             LockstepVehicle,
             scene_clearance,
             sim_config_for,
             sim_crash_probe,
         )
-        from outcrop.flight.runner import fly_mission
 
         sim = SimVehicle(sim_config_for(pillars, False), pillars.geometry.signed_distance)
         vehicle = LockstepVehicle(sim)
@@ -171,7 +171,7 @@ def test_waypoints_with_return_home_in_open_space() -> None:
 def test_the_evo_64px_looks_above_and_below_a_window_before_passing_it() -> None:
     """Window seed 11: the Evo finds the window flying along the wall at 0.55 m above its
     sill, which its 15° view cannot see; without a look it passes 0.19 m from the sill."""
-    from outcrop.flight.bench_flight import fly_bench_scene
+    from outcrop.flight.bench.flights import fly_bench_scene
 
     flight = fly_bench_scene("window", 11, "teraranger-evo-64px")
     assert flight["status"] == "REACHED" and not flight["crashed"], flight["reason"]

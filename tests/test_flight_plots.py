@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from outcrop.flight.flight_plots import (
+from outcrop.flight.cli.flight_plots import (
     check_boxes,
     check_waypoints,
     plot_attitude_time,

@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 from loopback import free_udp_port, poll, wait_within
 
-from outcrop.flight.sim_vehicle import Px4Mode, SimVehicle, SimVehicleConfig, SimVehicleStatus
+from outcrop.flight.sim.vehicle import Px4Mode, SimVehicle, SimVehicleConfig, SimVehicleStatus
 
 pytest.importorskip("mavsdk.asyncio")
 
-from outcrop.flight.link import LinkConfig, LinkError, VehicleLink  # noqa: E402
+from outcrop.flight.link import LinkConfig, VehicleLink
+from outcrop.flight.vehicle import LinkError
 
 T = TypeVar("T")
 

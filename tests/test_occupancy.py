@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from outcrop.flight.bench.fusion_timing import backproject, room_sequence
 from outcrop.mapping import raycast as rc
 from outcrop.mapping.occupancy import (
     MapFileError,
@@ -19,7 +20,6 @@ from outcrop.mapping.occupancy import (
     keys_to_coords,
     occupied_iou,
 )
-from outcrop.mapping.occupancy_bench import backproject, room_sequence
 
 RES = 0.1
 

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
+from outcrop.flight.cli.flight_plots import plot_recording
 from outcrop.flight.recording import (
     EVENTS_FILE,
     PLANS_FILE,
@@ -102,7 +103,7 @@ def finished(tmp_path: Path) -> tuple[Path, list[DepthFrame], OccupancyMap]:
     with FlightRecorder(root, SENSOR, CAM2BODY) as rec:
         assert (root / INCOMPLETE_MARKER).exists()
         frames, occupancy = _record(root, rec)
-        rec.finish(SUMMARY, occupancy, OBST_LO, OBST_HI, WAYPOINTS)
+        rec.finish(SUMMARY, occupancy, lambda r: plot_recording(r, OBST_LO, OBST_HI, WAYPOINTS))
     return root, frames, occupancy
 
 
@@ -219,7 +220,11 @@ def test_failed_finish_keeps_marker(tmp_path: Path) -> None:
     rec = FlightRecorder(root, SENSOR, CAM2BODY)
     rec.add_telemetry(_state(0))
     with pytest.raises(ValueError, match=r"obstacles_lo_W .* differ"):
-        rec.finish(SUMMARY, OccupancyMap(MappingConfig()), OBST_LO, OBST_HI[:1], WAYPOINTS)
+        rec.finish(
+            SUMMARY,
+            OccupancyMap(MappingConfig()),
+            lambda r: plot_recording(r, OBST_LO, OBST_HI[:1], WAYPOINTS),
+        )
     assert (root / INCOMPLETE_MARKER).exists()
 
 

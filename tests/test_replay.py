@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from outcrop.flight.cli import main
+from outcrop.flight.cli.main import main
 from outcrop.perception.dataset_writer import DatasetWriter
 from outcrop.perception.frame import sensor_model
 from outcrop.perception.synthetic import NoiseConfig, SyntheticDepthCamera, look_at

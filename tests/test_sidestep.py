@@ -15,12 +15,12 @@ from outcrop.flight.depth_sensor import (
     SceneDepthSensor,
     body_to_world,
 )
-from outcrop.flight.lockstep import LockstepVehicle
 from outcrop.flight.mission import Mission, SidestepConfig
-from outcrop.flight.navigator import Command
 from outcrop.flight.runner import FlightConfig, FlightResult, fly_mission
 from outcrop.flight.sidestep import Phase, SidestepNavigator
-from outcrop.flight.sim_vehicle import SimVehicle, SimVehicleConfig
+from outcrop.flight.sim.lockstep import LockstepVehicle
+from outcrop.flight.sim.vehicle import SimVehicle, SimVehicleConfig
+from outcrop.flight.strategy import Command
 from outcrop.perception.frame import SENSORS, DepthFrame
 from outcrop.planning.scene import Scene, scene_from_dict
 

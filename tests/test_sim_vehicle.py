@@ -14,9 +14,9 @@ import pytest
 from loopback import free_udp_port, poll, wait_within
 from pymavlink.dialects.v20 import common as mavlink
 
-from outcrop.flight.sim_dynamics import DynamicsConfig
-from outcrop.flight.sim_telemetry import EARTH_RADIUS_M
-from outcrop.flight.sim_vehicle import (
+from outcrop.flight.sim.dynamics import DynamicsConfig
+from outcrop.flight.sim.telemetry import EARTH_RADIUS_M
+from outcrop.flight.sim.vehicle import (
     LandedState,
     Px4Mode,
     SimSnapshot,

@@ -47,7 +47,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from outcrop.flight.bench_mapping_cases import (
+from outcrop.flight.bench.fusion_timing import insert_fast, insert_plain, run_pair, warm_up
+from outcrop.flight.bench.mapping_cases import (
     VGA_SENSOR,
     Flyby,
     RenderedFlyby,
@@ -63,7 +64,7 @@ from outcrop.flight.bench_mapping_cases import (
     thin_points,
     voxel_tolerance_m,
 )
-from outcrop.flight.bench_mapping_report import (
+from outcrop.flight.bench.mapping_report import (
     evaluate_targets,
     format_accuracy_table,
     format_report,
@@ -71,7 +72,6 @@ from outcrop.flight.bench_mapping_report import (
     format_timing_table,
 )
 from outcrop.mapping.occupancy import MappingConfig
-from outcrop.mapping.occupancy_bench import insert_fast, insert_plain, run_pair, warm_up
 from outcrop.perception.filters import DepthFilterConfig
 from outcrop.perception.frame import SensorModel
 from outcrop.perception.synthetic import SyntheticDepthCamera
@@ -99,7 +99,7 @@ __all__ = [
     "voxel_tolerance_m",
 ]
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCENES_DIR = REPO / "datasets" / "scenes"
 SHARED_DATA = REPO.parent / "shared" / "data"
 

@@ -14,7 +14,7 @@ import math
 from collections.abc import Iterable, Sequence
 from typing import Any
 
-from outcrop.flight.bench_mapping_cases import VGA_SENSOR
+from outcrop.flight.bench.mapping_cases import VGA_SENSOR
 
 __all__ = [
     "evaluate_targets",

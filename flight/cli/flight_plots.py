@@ -1,7 +1,7 @@
 """Pictures of a recorded flight: desired versus flown path, position and attitude in time.
 
-Three PNGs, written into the recording by :func:`plot_recording` (which
-:meth:`flight.recording.FlightRecorder.finish` calls):
+Three PNGs, written into the recording by :func:`plot_recording` (``outcrop fly`` hands it
+to :meth:`outcrop.flight.recording.FlightRecorder.finish`; it reads the recording back):
 
 - ``flight_path.png``: the flown track, the set points and the last plan over the obstacle
   boxes, from above (x–y) and from the side (x–z), equal aspect;

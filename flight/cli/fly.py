@@ -31,27 +31,21 @@ from typing import Any
 
 import numpy as np
 
+from outcrop.flight.cli.flight_plots import plot_recording
+from outcrop.flight.cli.options import parse_point, write_json
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
-from outcrop.flight.link import LinkError, VehicleLink, quiet_mavsdk_log
+from outcrop.flight.link import VehicleLink, quiet_mavsdk_log
 from outcrop.flight.mission import Mission, MissionError, load_mission
 from outcrop.flight.navigator import Navigator, NavigatorConfig
 from outcrop.flight.recording import FlightRecorder
-from outcrop.flight.runner import (
-    ClearanceProbe,
-    Clock,
-    CrashProbe,
-    FlightConfig,
-    FlightResult,
-    Strategy,
-    WallClock,
-    fly_mission,
-    print_progress,
-)
+from outcrop.flight.runner import FlightConfig, FlightResult, fly_mission, print_progress
+from outcrop.flight.strategy import Strategy
+from outcrop.flight.vehicle import ClearanceProbe, Clock, CrashProbe, LinkError, WallClock
 from outcrop.planning.scene import Scene, SceneError, load_scene
 
 __all__ = ["run_fly"]
 
-BUNDLED_SCENE = Path(__file__).resolve().parents[1] / "datasets" / "scenes" / "outcrop_face.json"
+BUNDLED_SCENE = Path(__file__).resolve().parents[2] / "datasets" / "scenes" / "outcrop_face.json"
 WATCHDOG_S = 0.5
 
 
@@ -90,10 +84,8 @@ def run_fly(args: argparse.Namespace) -> int:
 
         occupancy = OccupancyMap(MappingConfig())
     legs = result.legs_W if len(result.legs_W) else setup.mission.waypoints_W
-    recorder.finish(summary, occupancy, lo, hi, legs)
+    recorder.finish(summary, occupancy, draw=lambda root: plot_recording(root, lo, hi, legs))
     if args.json:
-        from outcrop.flight.cli import write_json
-
         write_json(summary, args.json)
     if args.json != "-":
         print(json.dumps(summary))
@@ -122,8 +114,6 @@ def _prepare(args: argparse.Namespace) -> _Setup:
             )
         mission = load_mission(args.mission)
     else:
-        from outcrop.flight.cli import parse_point
-
         try:
             goal = np.array(parse_point(args.goal, "--goal")) if args.goal else scene.goal_W
         except ValueError as exc:
@@ -167,14 +157,10 @@ def _navigator(
 
 
 async def _fly(args: argparse.Namespace, s: _Setup, recorder: FlightRecorder) -> FlightResult:
-    from outcrop.flight.lockstep import (
-        fly_scene_lockstep,
-        scene_clearance,
-        sim_config_for,
-        sim_crash_probe,
-    )
-    from outcrop.flight.sim_dynamics import DynamicsConfig
-    from outcrop.flight.sim_vehicle import SimVehicle
+    from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
+    from outcrop.flight.sim.dynamics import DynamicsConfig
+    from outcrop.flight.sim.lockstep import scene_clearance, sim_config_for, sim_crash_probe
+    from outcrop.flight.sim.vehicle import SimVehicle
 
     scene = s.scene
     dynamics = DynamicsConfig(gust_std_m_s2=args.gust_m_s2, seed=args.seed)

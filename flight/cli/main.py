@@ -13,14 +13,13 @@ user's mistake.
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from outcrop.flight.fly_args import add_fly_parser
-from outcrop.flight.sim_command import add_sim_parser, run_sim
+from outcrop.flight.cli.fly_args import add_fly_parser
+from outcrop.flight.cli.options import parse_point
+from outcrop.flight.cli.sim import add_sim_parser, run_sim
 from outcrop.planning.ompl_planner import PLANNER_NAMES
 from outcrop.planning.planner import PLANNERS
 
@@ -157,11 +156,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "plan":
-            from outcrop.flight.plan_command import run_plan
+            from outcrop.flight.cli.plan import run_plan
 
             return run_plan(args)
         if args.command == "replay":
-            from outcrop.flight.replay import run_replay
+            from outcrop.flight.cli.replay import run_replay
 
             goal = parse_point(args.goal, "--goal") if args.goal else None
             return run_replay(
@@ -171,18 +170,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "sim":
             return run_sim(args)
         if args.command == "fly":
-            from outcrop.flight.fly_command import run_fly
+            from outcrop.flight.cli.fly import run_fly
 
             return run_fly(args)
         if args.bench == "flight":
-            from outcrop.flight.bench_flight import run_flight_bench
+            from outcrop.flight.bench.flights import run_flight_bench
 
             return run_flight_bench(args.seeds, Path(args.out), args.families, args.sensors)
         if args.bench == "mapping":
-            from outcrop.flight.bench_mapping import run_mapping_bench
+            from outcrop.flight.bench.mapping import run_mapping_bench
 
             return run_mapping_bench(Path(args.out), args.frames, args.quick)
-        from outcrop.planning.benchmark import run_planner_bench
+        from outcrop.flight.bench.planners import run_planner_bench
 
         return run_planner_bench(args.seeds, Path(args.out), args.families, args.clearance_m)
     except KeyboardInterrupt:
@@ -191,28 +190,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         print(f"outcrop {args.command}: {exc}", file=sys.stderr)
         return 2
-
-
-def parse_point(text: str, option: str) -> tuple[float, float, float]:
-    """``"X,Y,Z"`` → three finite floats, or ValueError naming the option."""
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise ValueError(f"{option} expects X,Y,Z (three numbers in metres), got {text!r}")
-    return values[0], values[1], values[2]
-
-
-def write_json(obj: dict, target: str) -> None:
-    """Write ``obj`` as JSON to a file, or to stdout for ``-``."""
-    text = json.dumps(obj, indent=1)
-    if target == "-":
-        sys.stdout.write(text + "\n")
-        return
-    path = Path(target)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text + "\n")
 
 
 if __name__ == "__main__":

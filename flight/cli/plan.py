@@ -7,6 +7,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from outcrop.flight.cli.options import parse_point, write_json
 from outcrop.planning.ompl_planner import OmplConfig
 from outcrop.planning.planner import (
     PlannerConfig,
@@ -44,8 +45,6 @@ def invalid_json(planner: str, status: PlanStatus, reason: str) -> dict:
 
 
 def run_plan(args: argparse.Namespace) -> int:
-    from outcrop.flight.cli import write_json
-
     try:
         config = PlannerConfig(
             planner=args.planner,
@@ -100,7 +99,6 @@ def run_plan(args: argparse.Namespace) -> int:
 
 def _map_scene(args: argparse.Namespace) -> tuple[Scene, dict]:
     """The scene of ``outcrop plan --map``; SceneError (INVALID_SCENE) for bad input."""
-    from outcrop.flight.cli import parse_point
     from outcrop.mapping.extract import ExtractionConfig
     from outcrop.mapping.occupancy import MapFileError, OccupancyMap
     from outcrop.planning.map_scene import scene_from_map

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from outcrop.flight.cli.options import write_json
 from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
 from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
 from outcrop.perception.dataset import DatasetError, DepthDataset
@@ -120,8 +121,7 @@ def _plan(
     occupancy: OccupancyMap, start: np.ndarray, goal: Sequence[float], clearance_m: float,
     radius_m: float, out_dir: Path,
 ) -> tuple[int, np.ndarray]:  # fmt: skip
-    from outcrop.flight.cli import write_json
-    from outcrop.flight.plan_command import invalid_json
+    from outcrop.flight.cli.plan import invalid_json
 
     try:
         scene, report = scene_from_map(occupancy, start, goal, radius_m, name="replay")

@@ -17,7 +17,7 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the simulator (pymavlink) is imported only when ``sim`` runs
-    from outcrop.flight.sim_vehicle import CrashRecord, Px4Mode, SimVehicle
+    from outcrop.flight.sim.vehicle import CrashRecord, Px4Mode, SimVehicle
     from outcrop.planning.scene import Scene
 
 __all__ = ["add_sim_parser", "run_sim"]
@@ -70,8 +70,8 @@ def add_sim_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run_sim(args: argparse.Namespace) -> int:
     """Run ``outcrop sim`` with the parsed ``args``; return the exit code."""
-    from outcrop.flight.sim_dynamics import DynamicsConfig
-    from outcrop.flight.sim_vehicle import SimVehicle, SimVehicleConfig
+    from outcrop.flight.sim.dynamics import DynamicsConfig
+    from outcrop.flight.sim.vehicle import SimVehicle, SimVehicleConfig
     from outcrop.planning.scene import SceneError, load_scene
 
     try:

@@ -5,7 +5,8 @@ mission runner uses, and is its clock too: waiting means stepping the simulator.
 and set points are the same MAVLink messages MAVSDK would send (COMMAND_LONG,
 SET_POSITION_TARGET_LOCAL_NED), handed to the simulator's own message handler, so the
 simulated PX4 behaves exactly as it does on the UDP link; telemetry is the simulator's
-true state.  The benchmark and most flight tests use it; ``outcrop fly`` flies the
+true state.  The benchmark and most flight tests fly it
+(:func:`outcrop.flight.bench.lockstep_flight.fly_scene_lockstep`); ``outcrop fly`` flies the
 simulator through MAVSDK on loopback instead.
 
 A set point computed at one control tick reaches the simulated vehicle at the next one
@@ -22,30 +23,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
-from outcrop.flight.link import LinkError, VehicleTelemetry
-from outcrop.flight.mission import Mission
 from outcrop.flight.ned import enu2ned, yaw_enu_rad2ned_deg
-from outcrop.flight.recording import FlightRecorder
-from outcrop.flight.runner import (
-    ClearanceProbe,
-    CrashProbe,
-    DepthSource,
-    FlightConfig,
-    FlightResult,
-    Progress,
-    Strategy,
-    fly_mission,
-)
-from outcrop.flight.sim_vehicle import LandedState, Px4Mode, SimVehicle, SimVehicleConfig
+from outcrop.flight.sim.vehicle import LandedState, Px4Mode, SimVehicle, SimVehicleConfig
+from outcrop.flight.vehicle import ClearanceProbe, CrashProbe, LinkError, VehicleTelemetry
 from outcrop.planning.scene import Scene
 
-__all__ = [
-    "LockstepVehicle",
-    "fly_scene_lockstep",
-    "scene_clearance",
-    "sim_crash_probe",
-    "sim_config_for",
-]
+__all__ = ["LockstepVehicle", "scene_clearance", "sim_config_for", "sim_crash_probe"]
 
 _MODE_NAMES = {
     Px4Mode.AUTO_LOITER: "HOLD",
@@ -245,29 +228,3 @@ def sim_config_for(
         spawn_xy_m=(float(scene.start_W[0]), float(scene.start_W[1])),
         **kw,
     )
-
-
-async def fly_scene_lockstep(
-    scene: Scene,
-    depth: DepthSource,
-    navigator: Strategy,
-    mission: Mission,
-    config: FlightConfig | None = None,
-    *,
-    recorder: FlightRecorder | None = None,
-    progress: Progress | None = None,
-    **sim_kw: Any,
-) -> tuple[FlightResult, SimVehicle]:
-    """Fly ``mission`` in ``scene`` with the simulator stepped in simulated time.
-
-    ``sim_kw`` go to :class:`SimVehicleConfig` (dynamics, battery ...).  Returns the result
-    and the simulator (its final state, crash record and failsafes).
-    """
-    sim = SimVehicle(sim_config_for(scene, False, **sim_kw), scene.geometry.signed_distance)
-    vehicle = LockstepVehicle(sim)
-    result = await fly_mission(
-        vehicle, vehicle, depth, navigator, mission, config, recorder=recorder,
-        clearance_probe=scene_clearance(scene), crash_probe=sim_crash_probe(sim),
-        progress=progress,
-    )  # fmt: skip
-    return result, sim

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
 from outcrop.flight.ned import enu2ned, ned2enu, yaw_enu_rad2ned_deg, yaw_ned_deg2enu_rad
-from outcrop.flight.sim_dynamics import PointMassQuad, Setpoint
+from outcrop.flight.sim.dynamics import PointMassQuad, Setpoint
 
 __all__ = [
     "DEFAULT_RATES_HZ",

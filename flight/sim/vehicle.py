@@ -48,8 +48,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
-from outcrop.flight.sim_dynamics import DynamicsConfig, PointMassQuad, Setpoint
-from outcrop.flight.sim_telemetry import (
+from outcrop.flight.sim.dynamics import DynamicsConfig, PointMassQuad, Setpoint
+from outcrop.flight.sim.telemetry import (
     GeodeticOrigin,
     LandedState,
     Px4Mode,

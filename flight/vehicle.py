@@ -1,0 +1,150 @@
+"""The vehicle as the mission runner sees it, in world ENU: what it is asked, what it reports.
+
+:class:`Vehicle` is what the runner asks of a vehicle (the MAVSDK
+:class:`outcrop.flight.link.VehicleLink` on PX4, or the simulator's
+:class:`outcrop.flight.sim.lockstep.LockstepVehicle`), :class:`VehicleTelemetry` what it
+reports, :class:`LinkError` how it fails; :class:`Clock` is mission time (the wall clock, or
+the simulator's in lock-step) and :class:`DepthSource` the on-board depth sensor.  These
+value types are shared: the simulated PX4 may import this module (and ``ned``), nothing
+else of the runtime.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from outcrop.perception.frame import DepthFrame
+
+__all__ = [
+    "ClearanceProbe",
+    "Clock",
+    "CrashProbe",
+    "DepthSource",
+    "LinkError",
+    "Vehicle",
+    "VehicleTelemetry",
+    "WallClock",
+]
+
+
+class LinkError(RuntimeError):
+    """A vehicle-link operation failed.
+
+    Parameters
+    ----------
+    message : str
+        One line saying what failed and why.
+    result : str
+        Name of the MAVSDK result (or of the link's own reason, e.g. ``"TIMEOUT"``,
+        ``"NO_AUTOPILOT"``, ``"NOT_HEALTHY"``, ``"STREAM_CUT"``) that caused the failure.
+    """
+
+    def __init__(self, message: str, result: str) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass(frozen=True)
+class VehicleTelemetry:
+    """A snapshot of the vehicle state, in world ENU.
+
+    Values are MAVSDK's latest cached ones; before any data arrived they are NaN / False.
+
+    Attributes
+    ----------
+    position_W : ndarray, shape (3,), float64
+        Position in world ENU, metres (origin: PX4's local origin, about home).
+    velocity_W : ndarray, shape (3,), float64
+        Velocity in world ENU, m/s.
+    roll_rad : float
+        Roll of body FLU about its x axis (forward), radians, right side up = 0.
+    pitch_rad : float
+        Pitch of body FLU about its y axis (left), radians; nose down is positive.
+    yaw_enu_rad : float
+        Heading in world ENU, radians, counter-clockwise from east, in ``[-pi, pi)``.
+    flight_mode : str
+        MAVSDK flight-mode name, e.g. ``"HOLD"``, ``"OFFBOARD"``, ``"LAND"``.
+    is_armed : bool
+        True when the motors are armed.
+    is_in_air : bool
+        True when PX4 reports the vehicle in the air.
+    landed_state : str
+        ``"ON_GROUND"``, ``"TAKING_OFF"``, ``"IN_AIR"``, ``"LANDING"`` or ``"UNKNOWN"``.
+    battery_fraction : float
+        Remaining battery charge, 0..1 (NaN if unknown).
+    relative_altitude_m : float
+        Height above home, metres (from the global position).
+    """
+
+    position_W: NDArray[np.float64]
+    velocity_W: NDArray[np.float64]
+    roll_rad: float
+    pitch_rad: float
+    yaw_enu_rad: float
+    flight_mode: str
+    is_armed: bool
+    is_in_air: bool
+    landed_state: str
+    battery_fraction: float
+    relative_altitude_m: float
+
+
+class Vehicle(Protocol):
+    """What the runner asks of a vehicle (world ENU, see :class:`flight.link.VehicleLink`)."""
+
+    async def wait_healthy(self, timeout_s: float) -> None: ...
+    async def arm(self) -> None: ...
+    async def takeoff(self, altitude_m: float, timeout_s: float) -> None: ...
+    async def start_offboard(self, position_W: ArrayLike, yaw_enu_rad: float) -> None: ...
+    async def set_position_velocity(
+        self, position_W: ArrayLike, velocity_W: ArrayLike, yaw_enu_rad: float
+    ) -> None: ...
+    async def land(self, timeout_s: float) -> None: ...
+    async def return_to_launch(self) -> None: ...
+    async def telemetry(self) -> VehicleTelemetry: ...
+
+
+class Clock(Protocol):
+    """Mission time [s]: the wall clock, or the simulator's in lock-step."""
+
+    def now(self) -> float: ...
+    async def sleep_until(self, time_s: float) -> None: ...
+
+
+class WallClock:
+    """Monotonic wall-clock time."""
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    async def sleep_until(self, time_s: float) -> None:
+        import asyncio
+
+        await asyncio.sleep(max(0.0, time_s - time.monotonic()))
+
+
+class DepthSource(Protocol):
+    """The on-board depth sensor, asked for a frame at the vehicle's state."""
+
+    def due(self, time_s: float) -> bool: ...
+    def capture(
+        self,
+        time_s: float,
+        position_W: NDArray[np.float64],
+        roll_rad: float,
+        pitch_rad: float,
+        yaw_rad: float,
+    ) -> DepthFrame | None: ...
+
+
+ClearanceProbe = Callable[[NDArray[np.float64]], float]
+"""Distance of a point to the true obstacle surfaces minus the vehicle radius [m] (a
+simulated world's: the runner measures the flight's clearance with it)."""
+CrashProbe = Callable[[], str | None]
+"""The simulator's crash report in one line, None while it has not crashed."""
