@@ -17,7 +17,8 @@ from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
 from outcrop.flight.mission import Mission
 from outcrop.flight.navigator import Navigator, NavigatorConfig
 from outcrop.flight.runner import FlightConfig, FlightResult
-from outcrop.flight.sim.vehicle import LandedState, Px4Mode, SimVehicle
+from outcrop.flight.sim.state import LandedState, Px4Mode
+from outcrop.flight.sim.vehicle import SimVehicle
 from outcrop.perception.frame import DepthFrame
 from outcrop.planning.scene import Scene, load_scene, scene_from_dict
 

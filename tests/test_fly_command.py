@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 from loopback import free_udp_port, wait_within
 
-from outcrop.flight.sim.vehicle import Px4Mode, SimVehicle, SimVehicleConfig
+from outcrop.flight.sim.state import Px4Mode, SimVehicleConfig
+from outcrop.flight.sim.vehicle import SimVehicle
 from outcrop.perception.dataset import DepthDataset
 from outcrop.perception.dataset_writer import INCOMPLETE_MARKER
 

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from loopback import free_udp_port, poll, wait_within
 
-from outcrop.flight.sim.vehicle import Px4Mode, SimVehicle, SimVehicleConfig, SimVehicleStatus
+from outcrop.flight.sim.state import Px4Mode, SimVehicleConfig, SimVehicleStatus
+from outcrop.flight.sim.vehicle import SimVehicle
 
 pytest.importorskip("mavsdk.asyncio")
 

@@ -19,7 +19,8 @@ from outcrop.flight.mission import Mission, SidestepConfig
 from outcrop.flight.runner import FlightConfig, FlightResult, fly_mission
 from outcrop.flight.sidestep import Phase, SidestepNavigator
 from outcrop.flight.sim.lockstep import LockstepVehicle
-from outcrop.flight.sim.vehicle import SimVehicle, SimVehicleConfig
+from outcrop.flight.sim.state import SimVehicleConfig
+from outcrop.flight.sim.vehicle import SimVehicle
 from outcrop.flight.strategy import Command
 from outcrop.perception.frame import SENSORS, DepthFrame
 from outcrop.planning.scene import Scene, scene_from_dict

@@ -15,15 +15,15 @@ from loopback import free_udp_port, poll, wait_within
 from pymavlink.dialects.v20 import common as mavlink
 
 from outcrop.flight.sim.dynamics import DynamicsConfig
-from outcrop.flight.sim.telemetry import EARTH_RADIUS_M
-from outcrop.flight.sim.vehicle import (
+from outcrop.flight.sim.state import (
+    EARTH_RADIUS_M,
     LandedState,
     Px4Mode,
     SimSnapshot,
-    SimVehicle,
     SimVehicleConfig,
     SimVehicleStatus,
 )
+from outcrop.flight.sim.vehicle import SimVehicle
 
 T = TypeVar("T")
 DT_S = 0.01

@@ -17,7 +17,8 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the simulator (pymavlink) is imported only when ``sim`` runs
-    from outcrop.flight.sim.vehicle import CrashRecord, Px4Mode, SimVehicle
+    from outcrop.flight.sim.state import CrashRecord, Px4Mode
+    from outcrop.flight.sim.vehicle import SimVehicle
     from outcrop.planning.scene import Scene
 
 __all__ = ["add_sim_parser", "run_sim"]
@@ -71,7 +72,8 @@ def add_sim_parser(subparsers: Any) -> argparse.ArgumentParser:
 def run_sim(args: argparse.Namespace) -> int:
     """Run ``outcrop sim`` with the parsed ``args``; return the exit code."""
     from outcrop.flight.sim.dynamics import DynamicsConfig
-    from outcrop.flight.sim.vehicle import SimVehicle, SimVehicleConfig
+    from outcrop.flight.sim.state import SimVehicleConfig
+    from outcrop.flight.sim.vehicle import SimVehicle
     from outcrop.planning.scene import SceneError, load_scene
 
     try:

@@ -24,7 +24,8 @@ from numpy.typing import ArrayLike, NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
 from outcrop.flight.ned import enu2ned, yaw_enu_rad2ned_deg
-from outcrop.flight.sim.vehicle import LandedState, Px4Mode, SimVehicle, SimVehicleConfig
+from outcrop.flight.sim.state import LandedState, Px4Mode, SimVehicleConfig
+from outcrop.flight.sim.vehicle import SimVehicle
 from outcrop.flight.vehicle import ClearanceProbe, CrashProbe, LinkError, VehicleTelemetry
 from outcrop.planning.scene import Scene
 

@@ -1,48 +1,31 @@
-"""The MAVLink side of the simulated PX4 vehicle: the UDP link, telemetry encoding, and
-decoding of offboard set points.
+"""The MAVLink side of the simulated PX4 vehicle: the UDP link and telemetry encoding.
 
 :class:`TelemetryLink` owns the vehicle's loopback UDP socket (it sends to one ground
 station address, ``udpout``) and the pymavlink encoder. It reads the vehicle's state
-through :class:`VehicleState` and sends each telemetry stream at its own rate, in simulation
-time; the PX4 behaviour lives in :mod:`flight.sim_vehicle`.
+through :class:`~outcrop.flight.sim.state.VehicleState` and sends each telemetry stream at
+its own rate, in simulation time; the PX4 behaviour lives in :mod:`outcrop.flight.sim.px4`,
+the decoding of what arrives in :mod:`outcrop.flight.sim.commands`.
 
 Frames: the state is world ENU (metres, yaw counter-clockwise from east) and is converted
-to PX4 local NED here, whose origin is the world origin (:class:`GeodeticOrigin`), not
+to PX4 local NED here, whose origin is the world origin (``GeodeticOrigin``), not
 necessarily home.
 """
 
 from __future__ import annotations
 
-import enum
 import math
 import socket
-from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
-from outcrop.flight.ned import enu2ned, ned2enu, yaw_enu_rad2ned_deg, yaw_ned_deg2enu_rad
-from outcrop.flight.sim.dynamics import PointMassQuad, Setpoint
+from outcrop.flight.ned import enu2ned, yaw_enu_rad2ned_deg
+from outcrop.flight.sim.commands import param_name
+from outcrop.flight.sim.dynamics import PointMassQuad
+from outcrop.flight.sim.state import GeodeticOrigin, VehicleState
 
-__all__ = [
-    "DEFAULT_RATES_HZ",
-    "GeodeticOrigin",
-    "LandedState",
-    "Px4Mode",
-    "SimSnapshot",
-    "TelemetryLink",
-    "VehicleState",
-    "decode_command",
-    "decode_setpoint",
-    "message_name",
-    "param_name",
-    "take_snapshot",
-    "telemetry_command",
-]
-
-EARTH_RADIUS_M = 6_378_137.0
+__all__ = ["DEFAULT_RATES_HZ", "TelemetryLink", "message_name", "telemetry_command"]
 
 # Telemetry streams: message name -> default rate [Hz] (close to PX4's on a UDP link).
 DEFAULT_RATES_HZ = {
@@ -100,131 +83,9 @@ _CAPABILITIES = (
     | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 )
 _PX4_V1_15 = (1 << 24) | (15 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
-# type_mask bits of SET_POSITION_TARGET_LOCAL_NED: set = ignore that field.
-_IGNORE_POS = (1, 2, 4)
-_IGNORE_VEL = (8, 16, 32)
-_IGNORE_YAW = 1024
-_IGNORE_YAW_RATE = 2048
-
-
-class Px4Mode(enum.IntEnum):
-    """PX4 custom_mode values: ``main_mode << 16 | sub_mode << 24``."""
-
-    MANUAL = 1 << 16
-    ALTCTL = 2 << 16
-    POSCTL = 3 << 16
-    AUTO_READY = 4 << 16 | 1 << 24
-    AUTO_TAKEOFF = 4 << 16 | 2 << 24
-    AUTO_LOITER = 4 << 16 | 3 << 24
-    AUTO_MISSION = 4 << 16 | 4 << 24
-    AUTO_RTL = 4 << 16 | 5 << 24
-    AUTO_LAND = 4 << 16 | 6 << 24
-    ACRO = 5 << 16
-    OFFBOARD = 6 << 16
-    STABILIZED = 7 << 16
-
-
-class LandedState(enum.IntEnum):
-    """MAV_LANDED_STATE values."""
-
-    UNDEFINED = 0
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
-
-
 def message_name(msg_id: int) -> str | None:
     """Name of a message the vehicle can send (e.g. ``"HOME_POSITION"``), None if unknown."""
     return _NAME_BY_ID.get(msg_id)
-
-
-@dataclass(frozen=True)
-class GeodeticOrigin:
-    """Geodetic coordinates of the world ENU origin (= PX4's local NED origin).
-
-    lat_deg, lon_deg : WGS-84 latitude and longitude, degrees
-    alt_amsl_m : altitude above mean sea level, metres
-    """
-
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
-
-    def to_geodetic(self, position_W: NDArray[np.float64]) -> tuple[int, int, int]:
-        """Latitude and longitude [degE7] and altitude AMSL [mm] of a world ENU point [m]
-        (flat-earth approximation about the origin)."""
-        x, y, z = (float(v) for v in position_W)
-        lat = self.lat_deg + math.degrees(y / EARTH_RADIUS_M)
-        lon = self.lon_deg + math.degrees(
-            x / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg)))
-        )
-        return (
-            int(round(lat * 1e7)),
-            int(round(lon * 1e7)),
-            int(round((self.alt_amsl_m + z) * 1000.0)),
-        )
-
-
-@dataclass(frozen=True)
-class SimSnapshot:
-    """The vehicle's true state at one instant, for an in-process driver.
-
-    Attributes
-    ----------
-    time_s : float
-        Simulation time, seconds.
-    position_W, velocity_W : ndarray, shape (3,), float64, read-only
-        Position [m] and velocity [m/s] in world ENU.
-    roll_rad : float
-        Roll of body FLU about its x axis (forward), radians, right side up = 0.
-    pitch_rad : float
-        Pitch of body FLU about its y axis (left), radians; nose down is positive.
-    yaw_rad : float
-        Heading in world ENU, radians, counter-clockwise from east.
-    mode : Px4Mode
-    armed : bool
-    landed_state : LandedState
-    battery_pct : float
-        Remaining charge, percent (0..100).
-    crashed : bool
-        True once the vehicle touched an obstacle.
-    """
-
-    time_s: float
-    position_W: NDArray[np.float64]
-    velocity_W: NDArray[np.float64]
-    roll_rad: float
-    pitch_rad: float
-    yaw_rad: float
-    mode: Px4Mode
-    armed: bool
-    landed_state: LandedState
-    battery_pct: float
-    crashed: bool
-
-
-class VehicleState(Protocol):
-    """What the telemetry reads from the vehicle (world ENU, simulation seconds)."""
-
-    @property
-    def time_s(self) -> float: ...
-    @property
-    def dynamics(self) -> PointMassQuad: ...
-    @property
-    def home_W(self) -> NDArray[np.float64]: ...
-    @property
-    def mode(self) -> int: ...
-    @property
-    def armed(self) -> bool: ...
-    @property
-    def gps_fix_ok(self) -> bool: ...
-    @property
-    def crash(self) -> object | None: ...
-    @property
-    def battery_pct(self) -> float: ...
-    @property
-    def landed_state(self) -> int: ...
 
 
 class _UdpWriter:
@@ -487,25 +348,6 @@ class TelemetryLink:
         )
 
 
-def take_snapshot(state: VehicleState) -> SimSnapshot:
-    """A :class:`SimSnapshot` of ``state`` (copies; FRD attitude turned into FLU)."""
-    dyn = state.dynamics
-    roll_frd, pitch_frd = dyn.roll_pitch_rad()
-    return SimSnapshot(
-        time_s=state.time_s,
-        position_W=_read_only(dyn.position_W),
-        velocity_W=_read_only(dyn.velocity_W),
-        roll_rad=roll_frd,  # FRD -> FLU: roll keeps its sign, pitch flips
-        pitch_rad=-pitch_frd,
-        yaw_rad=float(dyn.yaw_rad),
-        mode=Px4Mode(state.mode),
-        armed=state.armed,
-        landed_state=LandedState(state.landed_state),
-        battery_pct=state.battery_pct,
-        crashed=state.crash is not None,
-    )
-
-
 def telemetry_command(
     link: TelemetryLink | None, command: int, params: tuple[float, ...], state: VehicleState
 ) -> int | None:
@@ -535,87 +377,6 @@ def telemetry_command(
     if link is not None:
         link.send(name, state)
     return mavlink.MAV_RESULT_ACCEPTED
-
-
-def decode_command(msg: Any) -> tuple[int, tuple[float, ...]]:
-    """(MAV_CMD, its 7 parameters) of a COMMAND_LONG, a COMMAND_INT (x, y as floats) or a
-    SET_MODE, which PX4 handles as MAV_CMD_DO_SET_MODE (base mode, main mode, sub mode)."""
-    kind = msg.get_type()
-    if kind == "SET_MODE":
-        custom = int(msg.custom_mode)
-        main_mode, sub_mode = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
-        tail = (math.nan,) * 4
-        return mavlink.MAV_CMD_DO_SET_MODE, (float(msg.base_mode), main_mode, sub_mode, *tail)
-    params = (msg.param1, msg.param2, msg.param3, msg.param4)
-    if kind == "COMMAND_LONG":
-        return int(msg.command), (*params, msg.param5, msg.param6, msg.param7)
-    return int(msg.command), (*params, float(msg.x), float(msg.y), msg.z)
-
-
-def param_name(raw: str | bytes) -> str:
-    """A MAVLink param_id as text, without its NUL padding."""
-    text = raw.decode(errors="replace") if isinstance(raw, bytes) else raw
-    return text.rstrip("\x00")
-
-
-def decode_setpoint(msg: Any, yaw_rad: float) -> Setpoint | None:
-    """World ENU set point of a SET_POSITION_TARGET_LOCAL_NED, honouring its type_mask.
-
-    Parameters
-    ----------
-    msg : pymavlink SET_POSITION_TARGET_LOCAL_NED
-        Frame LOCAL_NED (position, velocity) or BODY_NED (velocity forward, right, down;
-        its position is ignored).
-    yaw_rad : float
-        Current ENU heading [rad], which rotates a BODY_NED velocity into the world.
-
-    Returns
-    -------
-    Setpoint or None
-        None for any other coordinate frame.
-    """
-    mask = int(msg.type_mask)
-    frame = int(msg.coordinate_frame)
-    if frame not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_NED):
-        return None
-    position_ned = _masked((msg.x, msg.y, msg.z), mask, _IGNORE_POS)
-    velocity_ned = _masked((msg.vx, msg.vy, msg.vz), mask, _IGNORE_VEL)
-    if frame == mavlink.MAV_FRAME_BODY_NED:
-        heading_ned_rad = math.radians(float(yaw_enu_rad2ned_deg(yaw_rad)))
-        cos_h, sin_h = math.cos(heading_ned_rad), math.sin(heading_ned_rad)
-        forward, right = velocity_ned[0], velocity_ned[1]
-        velocity_ned[0] = forward * cos_h - right * sin_h
-        velocity_ned[1] = forward * sin_h + right * cos_h
-        position_ned[:] = math.nan
-    position_W = ned2enu(position_ned)
-    velocity_W = ned2enu(velocity_ned)
-    yaw_sp_rad: float | None = None
-    yaw_rate_rad_s: float | None = None
-    if not mask & _IGNORE_YAW and math.isfinite(msg.yaw):
-        yaw_sp_rad = float(yaw_ned_deg2enu_rad(math.degrees(msg.yaw)))
-    elif not mask & _IGNORE_YAW_RATE and math.isfinite(msg.yaw_rate):
-        yaw_rate_rad_s = -float(msg.yaw_rate)  # NED clockwise -> ENU counter-clockwise
-    return Setpoint(
-        None if np.all(np.isnan(position_W)) else position_W,
-        None if np.all(np.isnan(velocity_W)) else velocity_W,
-        yaw_sp_rad,
-        yaw_rate_rad_s,
-    )
-
-
-def _masked(
-    values: tuple[float, float, float], mask: int, bits: tuple[int, ...]
-) -> NDArray[np.float64]:
-    """``values`` with the axes whose ignore bit is set in ``mask`` replaced by NaN."""
-    return np.array(
-        [v if not mask & bit else math.nan for v, bit in zip(values, bits, strict=True)]
-    )
-
-
-def _read_only(array: NDArray[np.float64]) -> NDArray[np.float64]:
-    copy = np.array(array, dtype=np.float64)
-    copy.flags.writeable = False
-    return copy
 
 
 def _boot_ms(state: VehicleState) -> int:
