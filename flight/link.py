@@ -1,10 +1,11 @@
 """The MAVSDK vehicle link: connect, arm, take off, fly offboard in world ENU, land.
 
-This is the only module of the project that imports ``mavsdk``. Everything it hands out is
-plain Python / NumPy in world ENU (x east, y north, z up, metres; yaw counter-clockwise
-from east, radians); PX4 local NED appears only inside, converted by :mod:`flight.ned`.
-Every failure is a :class:`LinkError` carrying the name of the MAVSDK result that caused
-it (``"COMMAND_DENIED"``, ``"TIMEOUT"``, ``"CONNECTION_URL_INVALID"``, ...).
+With :mod:`outcrop.flight.mavsdk_session` (the connection it is built on), the only module
+of the project that imports ``mavsdk``. Everything it hands out is plain Python / NumPy in
+world ENU (x east, y north, z up, metres; yaw counter-clockwise from east, radians); PX4
+local NED appears only inside, converted by :mod:`outcrop.flight.ned`.  Every failure is a
+:class:`~outcrop.flight.vehicle.LinkError` carrying the name of the MAVSDK result that
+caused it (``"COMMAND_DENIED"``, ``"TIMEOUT"``, ``"CONNECTION_URL_INVALID"``, ...).
 
 The offboard set point stream: once offboard is started, MAVSDK re-sends the last set
 point at 20 Hz by itself, so PX4's offboard-loss failsafe (``COM_OF_LOSS_T``) never sees a
@@ -14,17 +15,15 @@ that re-sending so PX4 fails safe on its own.
 
 from __future__ import annotations
 
-import asyncio
 import math
 import threading
 import time
-from collections.abc import Awaitable, Callable
-from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from outcrop.flight.mavsdk_session import LinkConfig, MavsdkSession
 from outcrop.flight.ned import (
     enu2ned,
     ned2enu,
@@ -34,49 +33,7 @@ from outcrop.flight.ned import (
 )
 from outcrop.flight.vehicle import LinkError, VehicleTelemetry
 
-__all__ = ["LinkConfig", "VehicleLink", "quiet_mavsdk_log"]
-
-T = TypeVar("T")
-
-
-def quiet_mavsdk_log() -> None:
-    """Keep MAVSDK's debug and info lines off the terminal (warnings and errors stay)."""
-    from mavsdk.logging import LogLevel, log_subscribe
-
-    log_subscribe(lambda level, _message, _file, _line: level < LogLevel.WARN)
-
-
-@dataclass(frozen=True)
-class LinkConfig:
-    """Parameters of a :class:`VehicleLink`.
-
-    Attributes
-    ----------
-    command_timeout_s : float
-        Longest wait for one MAVSDK request (arm, take-off, mode change ...), seconds.
-    poll_period_s : float
-        Period at which cached telemetry is re-read while waiting for a state, seconds.
-    altitude_tolerance_m : float
-        Take-off counts as reached within this distance of the requested height, metres.
-    mode_change_timeout_s : float
-        Longest wait for the flight-mode telemetry to show a requested mode, seconds.
-    """
-
-    command_timeout_s: float = 10.0
-    poll_period_s: float = 0.05
-    altitude_tolerance_m: float = 0.2
-    mode_change_timeout_s: float = 3.0
-
-    def __post_init__(self) -> None:
-        for name in (
-            "command_timeout_s",
-            "poll_period_s",
-            "altitude_tolerance_m",
-            "mode_change_timeout_s",
-        ):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {value}")
+__all__ = ["VehicleLink"]
 
 
 def _frozen_vector(values: ArrayLike) -> NDArray[np.float64]:
@@ -98,21 +55,12 @@ def _check_yaw(yaw_enu_rad: float) -> float:
     return float(yaw_enu_rad2ned_deg(yaw_enu_rad))
 
 
-def _result_name(error: Exception) -> str:
-    """The MAVSDK result name an exception carries (``.result`` or a trailing token)."""
-    result = getattr(error, "result", None)
-    if result is not None:
-        return str(getattr(result, "name", result))
-    text = str(error)
-    return text.rsplit(":", 1)[-1].strip() or type(error).__name__
-
-
-class VehicleLink:
+class VehicleLink(MavsdkSession):
     """An asyncio link to one PX4 autopilot through MAVSDK.
 
     Create it with :meth:`connect`; use it as an async context manager or call
     :meth:`close`. Positions, velocities and yaw are in world ENU (see the module
-    docstring); the link converts to PX4 local NED with :mod:`flight.ned`.
+    docstring); the link converts to PX4 local NED with :mod:`outcrop.flight.ned`.
     """
 
     def __init__(
@@ -128,134 +76,25 @@ class VehicleLink:
         from mavsdk.asyncio.plugins.offboard import OffboardAsync
         from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-        self._mavsdk = mavsdk_instance
-        self._system = system
-        self._handle = connection_handle
-        self._url = url
-        self.config = config
+        super().__init__(mavsdk_instance, system, connection_handle, url, config)
         self._action = ActionAsync(system)
         self._telemetry = TelemetryAsync(system)
         self._offboard: Any = OffboardAsync(system)
         self._is_stream_cut = False
-        self._is_closed = False
         self._fed_s = time.monotonic()
         self._watchdog: threading.Thread | None = None
         self._watchdog_stop = threading.Event()
         self.watchdog_fired = False
 
-    # ------------------------------------------------------------------ lifecycle
-    @classmethod
-    async def connect(
-        cls, url: str, timeout_s: float, config: LinkConfig | None = None
-    ) -> VehicleLink:
-        """Connect to the first autopilot that answers on ``url``.
-
-        Parameters
-        ----------
-        url : str
-            MAVSDK connection URL, e.g. ``"udpin://0.0.0.0:14540"`` (an explicit address
-            is required: ``"udpin://:14540"`` is rejected), ``"serial:///dev/ttyACM0:57600"``.
-        timeout_s : float
-            Longest wait for an autopilot heartbeat, seconds (> 0).
-        config : LinkConfig, optional
-            Link parameters; defaults to ``LinkConfig()``.
-
-        Returns
-        -------
-        VehicleLink
-            A connected link.
-
-        Raises
-        ------
-        LinkError
-            ``result="CONNECTION_URL_INVALID"`` (or another MAVSDK connection result) if
-            the URL is refused, ``"NO_AUTOPILOT"`` if none answered within ``timeout_s``.
-        ValueError
-            If ``timeout_s`` is not finite and > 0.
-        """
-        from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkConnectionError
-
-        if not (math.isfinite(timeout_s) and timeout_s > 0):
-            raise ValueError(f"timeout_s must be finite and > 0, got {timeout_s}")
-        config = config or LinkConfig()
-        cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-        mavsdk_instance = Mavsdk(cfg)
-        try:
-            try:
-                handle = await asyncio.wait_for(
-                    mavsdk_instance.add_any_connection(url), config.command_timeout_s
-                )
-            except MavsdkConnectionError as error:
-                result = _result_name(error)
-                hint = " (give an address, e.g. udpin://0.0.0.0:PORT)" if "://:" in url else ""
-                raise LinkError(
-                    f"MAVSDK rejected connection URL {url!r}: {result}{hint}", result
-                ) from error
-            system = await asyncio.wait_for(
-                mavsdk_instance.first_autopilot(timeout_s=timeout_s), timeout_s + 2.0
-            )
-            if system is None:
-                raise LinkError(
-                    f"no autopilot answered on {url} within {timeout_s:g} s", "NO_AUTOPILOT"
-                )
-        except BaseException as error:
-            mavsdk_instance.destroy()
-            if isinstance(error, asyncio.TimeoutError):
-                raise LinkError(
-                    f"no autopilot answered on {url} within {timeout_s:g} s", "NO_AUTOPILOT"
-                ) from error
-            raise
-        return cls(mavsdk_instance, system, handle, url, config)
-
-    async def close(self) -> None:
-        """Release MAVSDK (stops all traffic to the vehicle). Idempotent."""
-        if self._is_closed:
-            return
-        self._is_closed = True
+    def _release(self) -> None:
         self.stop_watchdog()
         self._offboard.destroy()
-        self._mavsdk.destroy()
 
     async def __aenter__(self) -> VehicleLink:
         return self
 
     async def __aexit__(self, *exc: object) -> None:
         await self.close()
-
-    # ------------------------------------------------------------------ helpers
-    async def _request(self, what: str, awaitable: Awaitable[T]) -> T:
-        """Await one MAVSDK request; map its failure or a timeout to LinkError."""
-        from mavsdk.exceptions import MavsdkError
-
-        if self._is_closed:
-            raise LinkError(f"{what} failed: the link is closed", "CLOSED")
-        try:
-            return await asyncio.wait_for(awaitable, self.config.command_timeout_s)
-        except asyncio.TimeoutError as error:
-            raise LinkError(
-                f"{what} failed: no answer within {self.config.command_timeout_s:g} s",
-                "TIMEOUT",
-            ) from error
-        except MavsdkError as error:
-            result = _result_name(error)
-            raise LinkError(f"{what} failed: {result}", result) from error
-
-    async def _wait_until(
-        self, check: Callable[[], Awaitable[bool]], timeout_s: float, what: str
-    ) -> None:
-        if not (math.isfinite(timeout_s) and timeout_s > 0):
-            raise ValueError(f"timeout_s must be finite and > 0, got {timeout_s}")
-
-        async def loop() -> None:
-            while not await check():
-                await asyncio.sleep(self.config.poll_period_s)
-
-        try:
-            await asyncio.wait_for(loop(), timeout_s)
-        except asyncio.TimeoutError as error:
-            raise LinkError(
-                f"timed out after {timeout_s:g} s waiting for {what}", "TIMEOUT"
-            ) from error
 
     async def _flight_mode_name(self) -> str:
         return str((await self._telemetry.flight_mode()).name)

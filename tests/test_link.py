@@ -18,7 +18,8 @@ from outcrop.flight.sim.vehicle import SimVehicle
 
 pytest.importorskip("mavsdk.asyncio")
 
-from outcrop.flight.link import LinkConfig, VehicleLink
+from outcrop.flight.link import VehicleLink
+from outcrop.flight.mavsdk_session import LinkConfig
 from outcrop.flight.vehicle import LinkError
 
 T = TypeVar("T")

@@ -34,7 +34,8 @@ import numpy as np
 from outcrop.flight.cli.flight_plots import plot_recording
 from outcrop.flight.cli.options import parse_point, write_json
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
-from outcrop.flight.link import VehicleLink, quiet_mavsdk_log
+from outcrop.flight.link import VehicleLink
+from outcrop.flight.mavsdk_session import quiet_mavsdk_log
 from outcrop.flight.mission import Mission, MissionError, load_mission
 from outcrop.flight.navigator import Navigator, NavigatorConfig
 from outcrop.flight.recording import FlightRecorder

@@ -1,0 +1,204 @@
+"""The MAVSDK connection under the vehicle link: connect, request, wait, close.
+
+:class:`MavsdkSession` connects to the first autopilot that answers on a URL, awaits MAVSDK
+requests with a timeout and polls for states, turning every failure into a
+:class:`~outcrop.flight.vehicle.LinkError` that carries the name of the MAVSDK result that
+caused it; :class:`outcrop.flight.link.VehicleLink` builds the vehicle's commands and
+telemetry on it.  With ``link``, the only modules that import ``mavsdk``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from outcrop.flight.vehicle import LinkError
+
+__all__ = ["LinkConfig", "MavsdkSession", "quiet_mavsdk_log"]
+
+T = TypeVar("T")
+S = TypeVar("S", bound="MavsdkSession")
+
+
+def quiet_mavsdk_log() -> None:
+    """Keep MAVSDK's debug and info lines off the terminal (warnings and errors stay)."""
+    from mavsdk.logging import LogLevel, log_subscribe
+
+    log_subscribe(lambda level, _message, _file, _line: level < LogLevel.WARN)
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """Parameters of a :class:`VehicleLink`.
+
+    Attributes
+    ----------
+    command_timeout_s : float
+        Longest wait for one MAVSDK request (arm, take-off, mode change ...), seconds.
+    poll_period_s : float
+        Period at which cached telemetry is re-read while waiting for a state, seconds.
+    altitude_tolerance_m : float
+        Take-off counts as reached within this distance of the requested height, metres.
+    mode_change_timeout_s : float
+        Longest wait for the flight-mode telemetry to show a requested mode, seconds.
+    """
+
+    command_timeout_s: float = 10.0
+    poll_period_s: float = 0.05
+    altitude_tolerance_m: float = 0.2
+    mode_change_timeout_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "command_timeout_s",
+            "poll_period_s",
+            "altitude_tolerance_m",
+            "mode_change_timeout_s",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value}")
+
+
+def _result_name(error: Exception) -> str:
+    """The MAVSDK result name an exception carries (``.result`` or a trailing token)."""
+    result = getattr(error, "result", None)
+    if result is not None:
+        return str(getattr(result, "name", result))
+    text = str(error)
+    return text.rsplit(":", 1)[-1].strip() or type(error).__name__
+
+
+class MavsdkSession:
+    """One MAVSDK instance connected to one autopilot.
+
+    Create it with :meth:`connect`; call :meth:`close` when done.
+    """
+
+    def __init__(
+        self,
+        mavsdk_instance: Any,
+        system: Any,
+        connection_handle: Any,
+        url: str,
+        config: LinkConfig,
+    ) -> None:
+        """Use :meth:`connect` instead; this wraps an already discovered system."""
+        self._mavsdk = mavsdk_instance
+        self._system = system
+        self._handle = connection_handle
+        self._url = url
+        self.config = config
+        self._is_closed = False
+
+    # ------------------------------------------------------------------ lifecycle
+    @classmethod
+    async def connect(
+        cls: type[S], url: str, timeout_s: float, config: LinkConfig | None = None
+    ) -> S:
+        """Connect to the first autopilot that answers on ``url``.
+
+        Parameters
+        ----------
+        url : str
+            MAVSDK connection URL, e.g. ``"udpin://0.0.0.0:14540"`` (an explicit address
+            is required: ``"udpin://:14540"`` is rejected), ``"serial:///dev/ttyACM0:57600"``.
+        timeout_s : float
+            Longest wait for an autopilot heartbeat, seconds (> 0).
+        config : LinkConfig, optional
+            Link parameters; defaults to ``LinkConfig()``.
+
+        Returns
+        -------
+        A connected session (of the class it is called on, e.g. ``VehicleLink``).
+
+        Raises
+        ------
+        LinkError
+            ``result="CONNECTION_URL_INVALID"`` (or another MAVSDK connection result) if
+            the URL is refused, ``"NO_AUTOPILOT"`` if none answered within ``timeout_s``.
+        ValueError
+            If ``timeout_s`` is not finite and > 0.
+        """
+        from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkConnectionError
+
+        if not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"timeout_s must be finite and > 0, got {timeout_s}")
+        config = config or LinkConfig()
+        cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        mavsdk_instance = Mavsdk(cfg)
+        try:
+            try:
+                handle = await asyncio.wait_for(
+                    mavsdk_instance.add_any_connection(url), config.command_timeout_s
+                )
+            except MavsdkConnectionError as error:
+                result = _result_name(error)
+                hint = " (give an address, e.g. udpin://0.0.0.0:PORT)" if "://:" in url else ""
+                raise LinkError(
+                    f"MAVSDK rejected connection URL {url!r}: {result}{hint}", result
+                ) from error
+            system = await asyncio.wait_for(
+                mavsdk_instance.first_autopilot(timeout_s=timeout_s), timeout_s + 2.0
+            )
+            if system is None:
+                raise LinkError(
+                    f"no autopilot answered on {url} within {timeout_s:g} s", "NO_AUTOPILOT"
+                )
+        except BaseException as error:
+            mavsdk_instance.destroy()
+            if isinstance(error, asyncio.TimeoutError):
+                raise LinkError(
+                    f"no autopilot answered on {url} within {timeout_s:g} s", "NO_AUTOPILOT"
+                ) from error
+            raise
+        return cls(mavsdk_instance, system, handle, url, config)
+
+    async def close(self) -> None:
+        """Release MAVSDK (stops all traffic to the vehicle). Idempotent."""
+        if self._is_closed:
+            return
+        self._is_closed = True
+        self._release()
+        self._mavsdk.destroy()
+
+    def _release(self) -> None:
+        """Let go of what is built on the session, before MAVSDK is destroyed."""
+
+    # ------------------------------------------------------------------ helpers
+    async def _request(self, what: str, awaitable: Awaitable[T]) -> T:
+        """Await one MAVSDK request; map its failure or a timeout to LinkError."""
+        from mavsdk.exceptions import MavsdkError
+
+        if self._is_closed:
+            raise LinkError(f"{what} failed: the link is closed", "CLOSED")
+        try:
+            return await asyncio.wait_for(awaitable, self.config.command_timeout_s)
+        except asyncio.TimeoutError as error:
+            raise LinkError(
+                f"{what} failed: no answer within {self.config.command_timeout_s:g} s",
+                "TIMEOUT",
+            ) from error
+        except MavsdkError as error:
+            result = _result_name(error)
+            raise LinkError(f"{what} failed: {result}", result) from error
+
+    async def _wait_until(
+        self, check: Callable[[], Awaitable[bool]], timeout_s: float, what: str
+    ) -> None:
+        if not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"timeout_s must be finite and > 0, got {timeout_s}")
+
+        async def loop() -> None:
+            while not await check():
+                await asyncio.sleep(self.config.poll_period_s)
+
+        try:
+            await asyncio.wait_for(loop(), timeout_s)
+        except asyncio.TimeoutError as error:
+            raise LinkError(
+                f"timed out after {timeout_s:g} s waiting for {what}", "TIMEOUT"
+            ) from error
