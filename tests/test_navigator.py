@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, body_to_world
-from outcrop.flight.navigator import Navigator, NavigatorConfig
+from outcrop.flight.navigator import Navigator
+from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.perception.frame import SENSORS, DepthFrame
 
 LO, HI = np.array([-5.0, -10.0, 0.0]), np.array([20.0, 10.0, 8.0])

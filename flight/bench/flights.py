@@ -31,7 +31,8 @@ from tqdm import tqdm
 from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
 from outcrop.flight.mission import Mission
-from outcrop.flight.navigator import Navigator, NavigatorConfig
+from outcrop.flight.navigator import Navigator
+from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.sim.dynamics import DynamicsConfig
 from outcrop.planning.scenarios import generate
 from outcrop.planning.scene import scene_from_dict

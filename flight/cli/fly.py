@@ -37,7 +37,8 @@ from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
 from outcrop.flight.link import VehicleLink
 from outcrop.flight.mavsdk_session import quiet_mavsdk_log
 from outcrop.flight.mission import Mission, MissionError, load_mission
-from outcrop.flight.navigator import Navigator, NavigatorConfig
+from outcrop.flight.navigator import Navigator
+from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.recording import FlightRecorder
 from outcrop.flight.runner import FlightConfig, FlightResult, fly_mission, print_progress
 from outcrop.flight.strategy import Strategy

@@ -1,0 +1,229 @@
+"""The set point along the path: where the vehicle should be, how fast, looking where.
+
+A reference point runs along the path at a speed limited by the cruise speed, braking for
+the goal and for turns (lateral acceleration), and the heading error (the sensor must look
+where the vehicle goes); it leads the vehicle's own projection on the path by at most
+``lead_m``.  Position plus velocity feed-forward is what PX4's offboard position control
+tracks best.  A narrow sensor flies faster than a crawl only along path it has seen free,
+sweeps its yaw, and stops short of an opening whose sill and lintel it has not seen to look
+above and below it (``outcrop.flight.vertical_look``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from outcrop.flight.live_map import LiveMap
+from outcrop.flight.navigator_config import NavigatorConfig
+from outcrop.flight.path_track import arc_lengths, point_at, project, tangent, turn_speed_limit
+from outcrop.flight.strategy import Command, PlanEvent
+from outcrop.flight.vertical_look import Nod, VerticalLook
+from outcrop.perception.frame import SensorModel
+from outcrop.planning.box_geometry import BoxGeometry
+
+__all__ = ["PathFollower"]
+
+_GATE_STEP_M = 0.2  # spacing of the path samples searched for openings
+
+
+class PathFollower:
+    """The path being flown and the reference point running along it.
+
+    Parameters
+    ----------
+    config : NavigatorConfig
+    sensor : SensorModel
+        The depth sensor (its range limits the speed).
+    cruise_speed_m_s : float
+        The speed flown where nothing else limits it [m/s].
+    is_narrow : bool
+        The sensor sees too little of the corridor (see ``NavigatorConfig``).
+    live_map : LiveMap
+        What has been seen (a narrow sensor's look-ahead asks it what was looked at).
+    look : VerticalLook or None
+        How a narrow sensor looks above and below an opening; None for a wide sensor.
+    """
+
+    def __init__(
+        self,
+        config: NavigatorConfig,
+        sensor: SensorModel,
+        cruise_speed_m_s: float,
+        is_narrow: bool,
+        live_map: LiveMap,
+        look: VerticalLook | None,
+    ) -> None:
+        self.config = config
+        self.sensor = sensor
+        self.cruise_speed_m_s = cruise_speed_m_s
+        self.is_narrow = is_narrow
+        self.map = live_map
+        self._look = look
+        self._gate: tuple[float, NDArray[np.float64]] | None = None  # arc length, run
+        self._nod: Nod | None = None
+        self.path_W = np.zeros((0, 3))
+        self._s = np.zeros(0)
+        self._s_ref = 0.0
+        self._s_proj = 0.0
+        self._v_ref = 0.0
+        self._heading = 0.0
+        self._unseen_W: NDArray[np.float64] | None = None
+
+    def set_path(self, path_W: NDArray[np.float64]) -> None:
+        """Follow ``path_W`` (N, 3) [m, world ENU] from its start."""
+        self.path_W = path_W
+        self._s = arc_lengths(path_W)
+        self._s_ref = 0.0
+        self._s_proj = 0.0
+
+    def clear(self) -> None:
+        """No path (until one is set)."""
+        self.path_W = np.zeros((0, 3))
+        self._s = np.zeros(0)
+
+    def brake(self) -> None:
+        """Forget the reference speed (after braking the vehicle starts again from rest)."""
+        self._v_ref = 0.0
+
+    def rest_of_path(self, position_W: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The path from ``position_W`` on: the points past the vehicle's projection."""
+        i = int(np.searchsorted(self._s, self._s_proj, side="right"))
+        return np.vstack([position_W, self.path_W[i:]])
+
+    def _point_at(self, s: float) -> NDArray[np.float64]:
+        return point_at(self.path_W, self._s, s)
+
+    def _tangent(self, s: float) -> NDArray[np.float64]:
+        return tangent(self.path_W, self._s, s)
+
+    def _speed_limit(self, yaw_rad: float) -> float:
+        cfg = self.config
+        s_end = float(self._s[-1])
+        a = cfg.accel_m_s2
+        limit = min(self.cruise_speed_m_s, math.sqrt(2.0 * a * max(s_end - self._s_ref, 0.0)))
+        sensing = max(self.sensor.max_range_m - cfg.stop_margin_m, 0.5)
+        limit = min(limit, math.sqrt(2.0 * a * sensing))
+        # turns ahead: v_i <= sqrt(a_lat / curvature_i), reachable by braking from here
+        turns = turn_speed_limit(self.path_W, self._s, self._s_ref, a, cfg.lateral_accel_m_s2)
+        limit = min(limit, turns)
+        if self.is_narrow:  # only as fast as the seen-free path ahead allows stopping
+            seen = self._seen_free_ahead_m()
+            limit = min(limit, max(cfg.crawl_speed_m_s, math.sqrt(2.0 * a * max(seen - 0.5, 0.0))))
+            if self._gate is not None:  # stop short of an opening not looked at
+                assert self._look is not None
+                short = self._gate[0] - self._look.config.standoff_m - self._s_ref
+                limit = min(limit, math.sqrt(2.0 * a * max(short, 0.0)))
+        # the sensor must look where the vehicle goes
+        heading = self._tangent(self._s_ref)
+        if float(np.linalg.norm(heading[:2])) > 0.2:
+            error = abs(_wrap(math.atan2(heading[1], heading[0]) - yaw_rad))
+            if self.is_narrow:  # the sweep looks that far to either side anyway
+                error = max(0.0, error - math.radians(cfg.scan_amplitude_deg))
+            limit *= max(0.15, math.cos(min(error, math.pi / 2)))
+        return limit
+
+    def _seen_free_ahead_m(self) -> float:
+        """Path length from the vehicle to the first point of the path the map has not
+        seen free (up to ``look_ahead_m``); also remembers where that point is."""
+        cfg = self.config
+        offsets = np.arange(0.0, cfg.look_ahead_m + 1e-9, 0.5 * cfg.map_resolution_m)
+        points = np.array([self._point_at(self._s_proj + d) for d in offsets])
+        unknown = self.map.is_unseen(points)
+        if not np.any(unknown):
+            self._unseen_W = None
+            return cfg.look_ahead_m
+        i = int(np.argmax(unknown))
+        self._unseen_W = points[i]
+        return float(offsets[i])
+
+    def _next_gate(self, geometry: BoxGeometry | None) -> tuple[float, NDArray[np.float64]] | None:
+        """Arc length and points of the next opening ahead whose sill and lintel the
+        sensor has not seen (``outcrop.flight.vertical_look``), if any."""
+        assert self._look is not None and geometry is not None
+        look = self._look.config
+        offsets = np.arange(look.min_ahead_m, look.search_m + 1e-9, _GATE_STEP_M)
+        offsets = offsets[self._s_proj + offsets < self._s[-1]]
+        s = self._s_proj + offsets
+        points = np.array([self._point_at(v) for v in s]).reshape(-1, 3)
+        tangents = np.array([self._tangent(v) for v in s]).reshape(-1, 3)
+        gate = self._look.find_gate(points, tangents, geometry)
+        return None if gate is None else (float(s[gate[0]]), gate[1])
+
+    def scan(self, now_s: float, heading_rad: float) -> float:
+        """The yaw set point about ``heading_rad``: swept for a narrow sensor."""
+        if not self.is_narrow:
+            return heading_rad
+        cfg = self.config
+        sweep = math.radians(cfg.scan_amplitude_deg) * math.sin(
+            2.0 * math.pi * now_s / cfg.scan_period_s
+        )
+        return _wrap(heading_rad + sweep)
+
+    def follow(
+        self,
+        now_s: float,
+        position_W: NDArray[np.float64],
+        velocity_W: NDArray[np.float64],
+        yaw_rad: float,
+        dt_s: float,
+        geometry: BoxGeometry | None,
+        plan: PlanEvent | None,
+    ) -> Command:
+        """The set point for the next ``dt_s`` seconds along the path (at least 2 points),
+        at the vehicle's state (world ENU); ``geometry`` is the map's boxes near the vehicle
+        (where a narrow sensor looks for openings and keeps its nods clear), ``plan`` the
+        planning call made in this update, if any."""
+        cfg = self.config
+        if self._nod is not None:
+            return self._nodding(now_s, position_W, plan)
+        self._s_proj = project(self.path_W, self._s, position_W, self._s_proj)
+        self._s_ref = max(self._s_ref, self._s_proj)
+        self._gate = self._next_gate(geometry) if self.is_narrow else None
+        limit = self._speed_limit(yaw_rad)
+        self._v_ref = min(limit, self._v_ref + cfg.accel_m_s2 * dt_s)
+        self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + cfg.lead_m, self._s[-1])
+        target = self._point_at(self._s_ref)
+        if (
+            self._gate is not None
+            and self._v_ref < 0.05
+            and float(np.linalg.norm(velocity_W)) < 0.3
+        ):
+            assert self._look is not None and geometry is not None
+            self._nod = self._look.plan_nod(now_s, target, self._gate[1], geometry)
+            self._gate = None
+            if self._nod is not None:
+                return self._nodding(now_s, position_W, plan)
+        tangent = self._tangent(self._s_ref)
+        velocity = self._v_ref * tangent
+        look = self._point_at(self._s_ref + 2.0) - position_W
+        if float(np.linalg.norm(look[:2])) > 0.5:
+            self._heading = math.atan2(look[1], look[0])
+        yaw = self.scan(now_s, self._heading)
+        unseen = self._gate[1][0] if self._gate is not None else self._unseen_W
+        if unseen is not None:  # a narrow sensor looks at the opening, or the unseen path
+            to_unseen = unseen - position_W
+            if float(np.linalg.norm(to_unseen[:2])) > 0.3:
+                yaw = math.atan2(to_unseen[1], to_unseen[0])
+        return Command(target, velocity, yaw, True, plan)
+
+    def _nodding(
+        self, now_s: float, position_W: NDArray[np.float64], plan: PlanEvent | None
+    ) -> Command:
+        """Hold over the nod's anchor, rising and sinking, looking at the opening."""
+        nod = self._nod
+        assert nod is not None
+        dz, vz = nod.offset(now_s)
+        if nod.is_done(now_s):
+            self._nod = None
+            self._v_ref = 0.0
+        to_gate = nod.gate_W - position_W
+        yaw = math.atan2(to_gate[1], to_gate[0])
+        up = np.array([0.0, 0.0, 1.0])
+        return Command(nod.anchor_W + dz * up, vz * up, yaw, True, plan)
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
