@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.mission import Mission
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
 from outcrop.flight.strategy import Command, Strategy
@@ -41,7 +42,7 @@ from outcrop.flight.vehicle import (
 )
 from outcrop.planning.box_geometry import BoxGeometry
 
-__all__ = ["FlightConfig", "FlightResult", "fly_mission"]
+__all__ = ["FlightConfig", "fly_mission"]
 
 
 @dataclass(frozen=True)
@@ -71,40 +72,6 @@ class FlightConfig:
     timeout_s: float | None = None
     land_at_end: bool = True
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
-
-
-@dataclass
-class FlightResult:
-    """What happened: the summary of ``outcrop fly`` (``to_json``) and the measurements."""
-
-    status: str
-    reason: str | None
-    time_s: float = 0.0
-    distance_m: float = 0.0
-    min_clearance_m: float | None = None
-    replans: int = 0
-    fallbacks: int = 0
-    failsafes: list[dict] = field(default_factory=list)
-    recording: str | None = None
-    latencies_s: list[float] = field(default_factory=list)
-    plan_ms: list[float] = field(default_factory=list)
-    legs_W: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
-    track_W: list[NDArray[np.float64]] = field(default_factory=list)
-
-    def to_json(self) -> dict:
-        return {
-            "status": self.status,
-            "reason": self.reason,
-            "time_s": round(self.time_s, 2),
-            "distance_m": round(self.distance_m, 2),
-            "min_clearance_m": None
-            if self.min_clearance_m is None
-            else round(self.min_clearance_m, 3),
-            "replans": self.replans,
-            "fallbacks": self.fallbacks,
-            "failsafes": self.failsafes,
-            "recording": self.recording,
-        }
 
 
 Progress = Callable[[str], None]

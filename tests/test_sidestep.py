@@ -15,8 +15,9 @@ from outcrop.flight.depth_sensor import (
     SceneDepthSensor,
     body_to_world,
 )
+from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.mission import Mission, SidestepConfig
-from outcrop.flight.runner import FlightConfig, FlightResult, fly_mission
+from outcrop.flight.runner import FlightConfig, fly_mission
 from outcrop.flight.sidestep import Phase, SidestepNavigator
 from outcrop.flight.sim.lockstep import LockstepVehicle
 from outcrop.flight.sim.state import SimVehicleConfig

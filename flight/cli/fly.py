@@ -34,13 +34,14 @@ import numpy as np
 from outcrop.flight.cli.flight_plots import plot_recording
 from outcrop.flight.cli.options import parse_point, write_json
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
+from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.link import VehicleLink
 from outcrop.flight.mavsdk_session import quiet_mavsdk_log
 from outcrop.flight.mission import Mission, MissionError, load_mission
 from outcrop.flight.navigator import Navigator
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.recording import FlightRecorder
-from outcrop.flight.runner import FlightConfig, FlightResult, fly_mission, print_progress
+from outcrop.flight.runner import FlightConfig, fly_mission, print_progress
 from outcrop.flight.strategy import Strategy
 from outcrop.flight.vehicle import ClearanceProbe, Clock, CrashProbe, LinkError, WallClock
 from outcrop.planning.scene import Scene, SceneError, load_scene

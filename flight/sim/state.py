@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from outcrop.flight.sim.dynamics import DynamicsConfig, PointMassQuad
 
 __all__ = [
+    "EARTH_RADIUS_M",
     "CrashRecord",
     "FailsafeEvent",
     "GeodeticOrigin",
