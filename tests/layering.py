@@ -1,0 +1,210 @@
+"""The import rules of ARCHITECTURE.md, checked by reading the code (``ast``), not importing it.
+
+Layers, left to right: perception → mapping → planning → flight runtime → flight benchmarks →
+flight command line.  A module may import its own layer and the layers to its left, never
+to its right.  The simulated PX4 (``outcrop.flight.sim``) stands beside the runtime:
+neither imports the other, except that the simulator may import the shared value types
+(:data:`SHARED`), which themselves import nothing of the runtime.  No import circles, and
+no bare ``perception`` / ``mapping`` / ``planning`` / ``flight`` imports (the code is the
+``outcrop`` namespace).
+
+Every import counts: at module level, inside functions and under ``TYPE_CHECKING``.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from pathlib import Path
+
+# folder at the repository's top level -> the package it is installed as (pyproject.toml)
+FOLDERS = {
+    "outcrop": "outcrop",
+    "perception": "outcrop.perception",
+    "mapping": "outcrop.mapping",
+    "planning": "outcrop.planning",
+    "flight": "outcrop.flight",
+}
+BARE = ("perception", "mapping", "planning", "flight")
+SIM = "outcrop.flight.sim"
+SHARED = ("outcrop.flight", "outcrop.flight.vehicle", "outcrop.flight.ned")
+"""Runtime modules the simulator may import: the flight package itself (its ``__init__``
+runs whenever a subpackage is imported), the vehicle's value types and ENU ↔ NED."""
+# (package prefix, rank, name); the longest matching prefix decides
+LAYERS = (
+    ("outcrop", 0, "the outcrop package"),
+    ("outcrop.perception", 1, "perception"),
+    ("outcrop.mapping", 2, "mapping"),
+    ("outcrop.planning", 3, "planning"),
+    ("outcrop.flight", 4, "the flight runtime"),
+    ("outcrop.flight.sim", 4, "the simulator"),
+    ("outcrop.flight.bench", 5, "the benchmarks"),
+    ("outcrop.flight.cli", 6, "the command line"),
+)
+
+
+@dataclass(frozen=True)
+class Import:
+    """One import statement's target inside the project."""
+
+    importer: str
+    target: str
+    path: Path
+    line: int
+
+
+def modules(root: Path) -> dict[str, Path]:
+    """Every module of the project under ``root``: dotted name → file."""
+    found: dict[str, Path] = {}
+    for folder, package in FOLDERS.items():
+        for path in sorted((root / folder).rglob("*.py")):
+            parts = path.relative_to(root / folder).with_suffix("").parts
+            name = ".".join((package, *parts))
+            found[name.removesuffix(".__init__")] = path
+    return found
+
+
+def _package_of(name: str, path: Path) -> str:
+    return name if path.name == "__init__.py" else name.rpartition(".")[0]
+
+
+def imports(root: Path) -> tuple[list[Import], list[str]]:
+    """The project-internal imports of every module, and the bare-name imports as errors."""
+    known = modules(root)
+    found: list[Import] = []
+    errors: list[str] = []
+    for name, path in known.items():
+        tree = ast.parse(path.read_text(), filename=str(path))
+        for node in ast.walk(tree):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    package = _package_of(name, path).split(".")
+                    anchor = package[: len(package) - node.level + 1]
+                    base = ".".join(anchor + ([base] if base else []))
+                targets = [
+                    f"{base}.{alias.name}" if f"{base}.{alias.name}" in known else base
+                    for alias in node.names
+                ]
+            else:
+                continue
+            line = getattr(node, "lineno", 0)
+            for target in targets:
+                if target.split(".")[0] in BARE:
+                    errors.append(
+                        f"{_where(root, path, line)}: {name} imports {target} without the "
+                        f"outcrop namespace (say outcrop.{target})"
+                    )
+                    continue
+                while target and target not in known:
+                    target = target.rpartition(".")[0]
+                if target and target != name:
+                    found.append(Import(name, target, path, line))
+    return found, errors
+
+
+def _where(root: Path, path: Path, line: int) -> str:
+    return f"{path.relative_to(root)}:{line}"
+
+
+def layer(name: str) -> tuple[int, str, str]:
+    """(rank, prefix, description) of the layer a module belongs to."""
+    best = max(
+        (entry for entry in LAYERS if name == entry[0] or name.startswith(entry[0] + ".")),
+        key=lambda entry: len(entry[0]),
+    )
+    return best[1], best[0], best[2]
+
+
+def _is_shared(name: str) -> bool:
+    return name in SHARED
+
+
+def violations(root: Path) -> list[str]:
+    """One line per import against the layering, naming the file, the line and the rule."""
+    found, errors = imports(root)
+    for imp in found:
+        rank_a, prefix_a, what_a = layer(imp.importer)
+        rank_b, prefix_b, what_b = layer(imp.target)
+        where = f"{_where(root, imp.path, imp.line)}: {imp.importer} imports {imp.target}"
+        if rank_b > rank_a:
+            errors.append(f"{where}: {what_a} may not import {what_b} (imports go left to right)")
+        elif prefix_a == SIM and prefix_b == "outcrop.flight" and not _is_shared(imp.target):
+            errors.append(
+                f"{where}: the simulator may import only {', '.join(SHARED[1:])} of the runtime"
+            )
+        elif prefix_a == "outcrop.flight" and prefix_b == SIM:
+            errors.append(f"{where}: the flight runtime may not import the simulator")
+        elif _is_shared(imp.importer) and prefix_b == "outcrop.flight" and not _is_shared(
+            imp.target
+        ):
+            errors.append(
+                f"{where}: {imp.importer} is shared with the simulator and may import no other "
+                "runtime module"
+            )
+    return errors
+
+
+def circles(root: Path) -> list[list[str]]:
+    """Every import circle (strongly connected set of modules), each as a closed walk."""
+    found, _ = imports(root)
+    graph: dict[str, set[str]] = {name: set() for name in modules(root)}
+    for imp in found:
+        graph[imp.importer].add(imp.target)
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    components: list[list[str]] = []
+
+    def visit(v: str) -> None:  # Tarjan's strongly connected components
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                components.append(_walk(sorted(component), graph))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return components
+
+
+def _walk(component: list[str], graph: dict[str, set[str]]) -> list[str]:
+    """A closed walk through a strongly connected set, from its first module back to it."""
+    members = set(component)
+    start = component[0]
+    # breadth-first from start back to start, within the component
+    previous: dict[str, str] = {}
+    frontier = [start]
+    while frontier:
+        nxt = []
+        for v in frontier:
+            for w in sorted(graph[v] & members):
+                if w == start:
+                    walk = [v]
+                    while walk[-1] != start:
+                        walk.append(previous[walk[-1]])
+                    return [start, *reversed(walk[:-1]), start] if v != start else [start, start]
+                if w not in previous:
+                    previous[w] = v
+                    nxt.append(w)
+        frontier = nxt
+    return [*component, start]
