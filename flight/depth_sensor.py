@@ -40,7 +40,7 @@ class DepthSensorConfig:
     Attributes
     ----------
     model : str
-        A name from ``perception.frame.SENSORS``.
+        A name from ``outcrop.perception.frame.SENSORS``.
     rate_hz : float or None
         Frames per second; None takes the model's usual rate (15 Hz, else 10 Hz).
     decimation : int or None

@@ -12,7 +12,7 @@ A mission file is JSON (world ENU metres)::
 - ``return_home`` (default false): fly back above the take-off point and land there
   (the thesis's "4 points" test);
 - ``strategy``: ``"planner"`` (default: map, plan and replan) or ``"sidestep"`` (the
-  thesis's reactive mode for a single-beam rangefinder, ``flight.sidestep``);
+  thesis's reactive mode for a single-beam rangefinder, ``outcrop.flight.sidestep``);
 - ``cruise_speed_m_s`` (default 2.0);
 - ``sidestep``: the reactive mode's safety distance, sidestep length and side.
 

@@ -1,13 +1,14 @@
 """The mission runner: take off, then sense → map → plan → act at the control rate, land.
 
-One asyncio loop drives any vehicle with the :class:`Vehicle` methods (the MAVSDK
-:class:`flight.link.VehicleLink`, or :class:`flight.lockstep.LockstepVehicle`, which steps
-the simulator in simulated time) on any :class:`Clock`.  Each tick (``control_rate_hz``,
+One asyncio loop drives any vehicle with the :class:`~outcrop.flight.vehicle.Vehicle`
+methods (the MAVSDK :class:`outcrop.flight.link.VehicleLink`, or the simulator's
+:class:`outcrop.flight.sim.lockstep.LockstepVehicle`, which steps it in simulated time) on
+any :class:`~outcrop.flight.vehicle.Clock`.  Each tick (``control_rate_hz``,
 20 Hz by default):
 
 1. read the vehicle state;
 2. if the depth sensor has a frame due, take it and fuse it into the map;
-3. the supervisor's verdict (``flight.supervisor``);
+3. the supervisor's verdict (``outcrop.flight.supervisor``);
 4. the set point: the navigator's (replanning as needed), or the brake point;
 5. send it; record the tick; check for the goal, a crash, the timeout.
 

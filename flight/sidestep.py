@@ -21,7 +21,7 @@ safety distance leaves room to stop; at the cruise speed a 1 m safety distance d
 The sidestep itself is blind (the beam looks at the goal, not along the step).
 
 :class:`SidestepNavigator` has the interface the mission runner drives
-(:class:`flight.navigator.Navigator`'s): ``fuse``, ``set_goal``, ``update``, ``brake``,
+(:class:`outcrop.flight.navigator.Navigator`'s): ``fuse``, ``set_goal``, ``update``, ``brake``,
 ``distance_to_goal``; ``n_plans`` counts the sidesteps.
 """
 

@@ -57,8 +57,8 @@ class StrategyConfig(Protocol):
 
 
 class Strategy(Protocol):
-    """How the vehicle gets to a goal: :class:`flight.navigator.Navigator` (map and plan) or
-    :class:`flight.sidestep.SidestepNavigator` (the thesis's reactive mode)."""
+    """How the vehicle gets to a goal: :class:`outcrop.flight.navigator.Navigator` (map and
+    plan) or :class:`outcrop.flight.sidestep.SidestepNavigator` (the thesis's reactive mode)."""
 
     bounds_min_W: NDArray[np.float64]
     bounds_max_W: NDArray[np.float64]

@@ -96,7 +96,8 @@ class VehicleTelemetry:
 
 
 class Vehicle(Protocol):
-    """What the runner asks of a vehicle (world ENU, see :class:`flight.link.VehicleLink`)."""
+    """What the runner asks of a vehicle (world ENU, see
+    :class:`outcrop.flight.link.VehicleLink`)."""
 
     async def wait_healthy(self, timeout_s: float) -> None: ...
     async def arm(self) -> None: ...

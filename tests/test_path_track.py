@@ -1,4 +1,4 @@
-"""Path geometry by arc length (``flight.path_track``)."""
+"""Path geometry by arc length (``outcrop.flight.path_track``)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""A narrow sensor's look above and below an opening (``flight.vertical_look``)."""
+"""A narrow sensor's look above and below an opening (``outcrop.flight.vertical_look``)."""
 
 from __future__ import annotations
 

@@ -3,15 +3,15 @@
 For each scene family (pillar forests, walls with a window, U-traps, outcrop faces) and
 seed, and for each sensor model (RealSense D435, TeraRanger Evo 64px), the simulated PX4
 takes off under the scene's start and flies to its goal knowing only what its own sensor
-sees (``flight.lockstep``: the same runner, navigator and supervisor as ``outcrop fly``,
-the simulator stepped in simulated time, seeded gusts).  Per flight:
+sees (``outcrop.flight.bench.lockstep_flight``: the same runner, navigator and supervisor
+as ``outcrop fly``, the simulator stepped in simulated time, seeded gusts).  Per flight:
 
 - success: REACHED, no crash, and the smallest true distance from the vehicle centre to an
   obstacle surface ≥ radius + clearance − 0.1 m;
 - time to goal against the straight-line distance over the cruise speed flown (2 m/s; the
   navigator holds a narrow sensor such as the Evo 64px to 1 m/s);
 - replans, fallbacks, failsafes, the Evo's looks above and below openings
-  (``flight.vertical_look``); loop latency (frame in → set point out, wall clock).
+  (``outcrop.flight.vertical_look``); loop latency (frame in → set point out, wall clock).
 
 Writes ``flight.json`` (every flight) and prints a table with the targets.
 """

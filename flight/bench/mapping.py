@@ -8,16 +8,16 @@ the same numbers and more):
    Evo 64px (8 × 8), Terabee 3Dcam (80 × 60), Evo 60 m (1 × 1) — at several resolutions:
    the fast path ``OccupancyMap.insert_points`` and OctoMap's own ``insertPointCloud``
    (``insert_points_plain``) are fed the same frames alternately, each into a fresh map,
-   in one run (``mapping.occupancy_bench``'s pairing), so machine load hits both alike.
+   in one run (``outcrop.flight.bench.fusion_timing``'s pairing), so machine load hits both alike.
    Only the insertion call is timed; numba compilation is excluded by a warm-up.  The
-   frames are rendered by :class:`perception.synthetic.SyntheticDepthCamera` (seeded
+   frames are rendered by :class:`outcrop.perception.synthetic.SyntheticDepthCamera` (seeded
    noise) along a scripted fly-by of the bundled outcrop scene and back-projected with
    :meth:`DepthFrame.points_W` up to the *sensor's* range; the map cuts beams at
    ``max_range_m`` (5 m: free space up to it, no endpoint), as a flight would.
 2. **Accuracy after a fly-by** of the outcrop scene and of the pillars scene, at 0.1 m:
    occupied voxels against the true surface (see :func:`surface_accuracy` and
    :func:`voxel_tolerance_m` for the "within one voxel" rule), with and without
-   :func:`perception.filters.filter_depth` before insertion.
+   :func:`outcrop.perception.filters.filter_depth` before insertion.
 3. **Real-data replay**: the 50 Kinect frames of ``../shared/data/kitchen_7scenes`` read,
    filtered, fused (fast path) and turned into obstacle boxes, with the time of each stage
    (start-up — imports, numba compilation — excluded by a warm-up replay).  Skipped with a
@@ -30,8 +30,8 @@ report records ``OPENBLAS_NUM_THREADS`` (set it to 1 for steady numbers).
 
 This module holds the entry point :func:`run_mapping_bench` (the orchestration: the timing
 loop, the accuracy loop, the replay, ``mapping.json``); the measurement cases are in
-:mod:`flight.bench_mapping_cases`, the tables and targets in :mod:`flight.bench_mapping_report`,
-and their public names are re-exported here.
+:mod:`outcrop.flight.bench.mapping_cases`, the tables and targets in
+:mod:`outcrop.flight.bench.mapping_report`, and their public names are re-exported here.
 """
 
 from __future__ import annotations
@@ -250,7 +250,7 @@ def run_mapping_bench(out_dir: Path, frames: int = 20, quick: bool = False) -> i
         "surface_samples": "noise-free hit points of the rendered frames within the sensor's "
         "and the map's range, thinned to one per res/4 cell",
         "flybys": {n: _flyby_json(flyby_for_scene(n)) for n in scene_names},
-        "filter": "perception.filters.filter_depth, DepthFilterConfig defaults with the "
+        "filter": "outcrop.perception.filters.filter_depth, DepthFilterConfig defaults with the "
         "sensor's range limits (images < 10 000 px: range clipping only, so not repeated)",
         "pipeline_filtered": pipeline_filtered,
         "mapping_config": {

@@ -1,6 +1,6 @@
 """Measurement cases of ``outcrop bench mapping``: sensors, fly-bys, accuracy, kitchen replay.
 
-What :func:`flight.bench_mapping.run_mapping_bench` measures, without the orchestration
+What :func:`outcrop.flight.bench.mapping.run_mapping_bench` measures, without the orchestration
 (progress bar, report, ``mapping.json``) or the tables.
 
 Notes

@@ -2,7 +2,7 @@
 
 Notes
 -----
-Everything here reads the report dict that :func:`flight.bench_mapping.run_mapping_bench`
+Everything here reads the report dict that :func:`outcrop.flight.bench.mapping.run_mapping_bench`
 builds (the content of ``mapping.json``): :func:`evaluate_targets` (the issue's targets,
 PASS / FAIL / SKIP), :func:`format_timing_table`, :func:`format_accuracy_table`,
 :func:`format_targets_table` and :func:`format_report` (the printed report).

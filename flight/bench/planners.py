@@ -1,6 +1,6 @@
 """``outcrop bench planners``: every planner on every scene of the seeded scenario families.
 
-For each family and seed the scene is generated (``planning.scenarios``), its field built
+For each family and seed the scene is generated (``outcrop.planning.scenarios``), its field built
 once, and every planner runs on it.  Success is EXACT and collision-free against the true
 geometry.  The length ratio compares a path with the shortest successful path any planner
 found on the same scene.  Planning time is the best of three identical seeded runs (one

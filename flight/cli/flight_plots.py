@@ -8,7 +8,7 @@ to :meth:`outcrop.flight.recording.FlightRecorder.finish`; it reads the recordin
 - ``flight_xyz.png``: x, y, z against time, set points dashed;
 - ``flight_attitude.png``: roll, pitch, yaw against time.
 
-Obstacles are drawn with :func:`planning.plot.draw_boxes` (shaded by height from above).
+Obstacles are drawn with :func:`outcrop.planning.plot.draw_boxes` (shaded by height from above).
 """
 
 from __future__ import annotations

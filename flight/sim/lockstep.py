@@ -1,6 +1,6 @@
 """The simulated vehicle driven in simulated time, in process: fast, deterministic flights.
 
-:class:`LockstepVehicle` has the methods of :class:`flight.link.VehicleLink` that the
+:class:`LockstepVehicle` has the methods of :class:`outcrop.flight.link.VehicleLink` that the
 mission runner uses, and is its clock too: waiting means stepping the simulator.  Commands
 and set points are the same MAVLink messages MAVSDK would send (COMMAND_LONG,
 SET_POSITION_TARGET_LOCAL_NED), handed to the simulator's own message handler, so the

@@ -2,7 +2,7 @@
 
 The vehicle sends to one ground station address (``udpout``: MAVSDK listens with
 ``udpin://127.0.0.1:PORT``) from its own ephemeral loopback socket and answers on it; the
-encoding lives in :mod:`flight.sim_telemetry`. With ``link_enabled=False`` there is no
+encoding lives in :mod:`outcrop.flight.sim.telemetry`. With ``link_enabled=False`` there is no
 socket at all: a lock-step driver hands messages to :meth:`SimVehicle.deliver` and reads
 :meth:`SimVehicle.snapshot`.
 
