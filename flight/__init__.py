@@ -7,15 +7,17 @@ simulator must not load the runtime).
 Modules:
 
 - the vehicle: ``vehicle`` (what the runner asks of a vehicle and what it reports: shared
-  value types, the only runtime modules the simulator may import besides ``ned``), ``ned``
-  (ENU ↔ NED, the only place NED exists), ``link`` (the MAVSDK vehicle link, the only
-  module importing mavsdk);
+  value types, the only runtime module the simulator may import besides ``ned``), ``ned``
+  (ENU ↔ NED, the only place NED exists), ``link`` on ``mavsdk_session`` (the MAVSDK
+  vehicle link, the only modules importing mavsdk);
 - the mission: ``mission`` (mission files), ``depth_sensor`` (the on-board sensor rendering
-  a scene), ``strategy`` (how a vehicle gets to a goal, as the runner sees it),
-  ``navigator`` (live map, replanning, set points) with ``path_track`` and
-  ``vertical_look``, ``sidestep`` (the thesis's reactive mode), ``supervisor`` (failsafes),
-  ``runner`` (the sense → map → plan → act loop), ``recording`` (the flight's dataset
-  directory).
+  a scene), ``strategy`` (how a vehicle gets to a goal, as the runner sees it);
+- the navigator: ``navigator`` (replanning, with ``navigator_config``), ``live_map`` (the
+  map fused frame by frame), ``path_follower`` (the set point along the path) with
+  ``path_track`` (path geometry) and ``vertical_look`` (a narrow sensor's look above and
+  below an opening); ``sidestep`` (the thesis's reactive mode);
+- the flight: ``supervisor`` (failsafes), ``runner`` (the sense → map → plan → act loop),
+  ``flight_result`` (its summary), ``recording`` (the flight's dataset directory).
 
 Subpackages, each importing the runtime but not the other way round:
 
