@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from outcrop.planning import voxelize
-from outcrop.planning.scene import (
+from outcrop.planning.obstacles import (
     BoxObstacle,
     CylinderObstacle,
     MeshObstacle,

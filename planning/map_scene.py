@@ -16,7 +16,8 @@ from numpy.typing import ArrayLike
 
 from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
 from outcrop.mapping.occupancy import OccupancyMap
-from outcrop.planning.scene import BoxObstacle, Scene, SceneError
+from outcrop.planning.obstacles import BoxObstacle, SceneError
+from outcrop.planning.scene import Scene
 
 
 @dataclass(frozen=True)

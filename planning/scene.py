@@ -16,245 +16,44 @@ Cylinders are vertical with ``center`` the middle of the axis; a box's ``yaw_deg
 counter-clockwise about +z (ENU); a mesh path is relative to the scene file. Anything
 malformed — unknown keys or types, wrong lengths, NaN/inf, non-positive sizes, empty
 bounds, a start or goal outside the bounds, a missing or empty mesh — raises
-:class:`SceneError` with one line naming the key. Start or goal *inside an obstacle* is
-left to the planner (START_IN_COLLISION / GOAL_IN_COLLISION); ``scene.geometry`` gives the
-signed distance it needs.
+:class:`planning.obstacles.SceneError` with one line naming the key. Start or goal *inside
+an obstacle* is left to the planner (START_IN_COLLISION / GOAL_IN_COLLISION);
+``scene.geometry`` gives the signed distance it needs. The obstacle types are in
+:mod:`planning.obstacles`.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from outcrop.planning.result import PlanStatus
-
-if TYPE_CHECKING:
-    from outcrop.planning.geometry import SceneGeometry
+from outcrop.planning.geometry import SceneGeometry
+from outcrop.planning.obstacles import (
+    BoxObstacle,
+    CylinderObstacle,
+    MeshObstacle,
+    Obstacle,
+    SceneError,
+    SphereObstacle,
+    check_number,
+    check_positive,
+    check_vec3,
+    load_mesh_obstacle,
+)
 
 __all__ = [
-    "BoxObstacle",
-    "CylinderObstacle",
-    "MeshObstacle",
-    "Obstacle",
     "Scene",
-    "SceneError",
-    "SphereObstacle",
     "is_inside_bounds",
-    "load_mesh_obstacle",
     "load_scene",
     "scene_from_dict",
     "scene_to_dict",
 ]
-
-
-class SceneError(ValueError):
-    """A scene that cannot be planned in; the message is one line naming the key.
-
-    Attributes
-    ----------
-    status : PlanStatus
-        The planner outcome this error maps to (``INVALID_SCENE``).
-    """
-
-    def __init__(self, message: str, status: PlanStatus = PlanStatus.INVALID_SCENE) -> None:
-        super().__init__(message)
-        self.status = status
-
-
-# --- value checks shared by the dataclasses and the file parser ----------------------------
-
-
-def _number(value: Any, key: str) -> float:
-    """A finite float from a JSON number; SceneError naming ``key`` otherwise."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise SceneError(f"{key}: must be a number, got {value!r}")
-    result = float(value)
-    if not math.isfinite(result):
-        raise SceneError(f"{key}: must be finite, got {value!r}")
-    return result
-
-
-def _positive(value: Any, key: str) -> float:
-    result = _number(value, key)
-    if result <= 0.0:
-        raise SceneError(f"{key}: must be > 0, got {result!r}")
-    return result
-
-
-def _vec3(value: Any, key: str, positive: bool = False) -> NDArray[np.float64]:
-    """A read-only (3,) float64 array from a list of 3 finite numbers."""
-    if isinstance(value, np.ndarray):
-        if value.shape != (3,):
-            raise SceneError(f"{key}: must have shape (3,), got {value.shape}")
-        items = value.tolist()
-    elif isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
-        if len(value) != 3:
-            raise SceneError(f"{key}: must have 3 elements, got {len(value)}: {value!r}")
-        items = list(value)
-    else:
-        raise SceneError(f"{key}: must be a list of 3 numbers, got {value!r}")
-    check = _positive if positive else _number
-    out = np.array([check(item, f"{key}[{i}]") for i, item in enumerate(items)])
-    out.setflags(write=False)
-    return out
-
-
-def _check_keys(
-    d: Any, where: str, required: Sequence[str], optional: Sequence[str] = ()
-) -> Mapping[str, Any]:
-    """``d`` as a mapping with exactly the allowed keys, else SceneError naming the key."""
-    if not isinstance(d, Mapping):
-        raise SceneError(f"{where or 'scene'}: must be a mapping, got {type(d).__name__} {d!r}")
-    prefix = f"{where}." if where else ""
-    allowed = list(required) + list(optional)
-    for key in d:
-        if key not in allowed:
-            raise SceneError(f"{prefix}{key}: unknown key (allowed: {', '.join(allowed)})")
-    for key in required:
-        if key not in d:
-            raise SceneError(f"{prefix}{key}: missing required key")
-    return d
-
-
-# --- obstacles -----------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class BoxObstacle:
-    """A box, optionally turned about the vertical axis.
-
-    Attributes
-    ----------
-    center_W : (3,) float64, metres, world ENU
-        Centre of the box.
-    size_m : (3,) float64, metres
-        Full edge lengths along the box's own x, y, z axes (all > 0).
-    yaw_deg : float
-        Rotation of the box's x axis from world +x (east), counter-clockwise about +z [deg].
-    """
-
-    center_W: NDArray[np.float64]
-    size_m: NDArray[np.float64]
-    yaw_deg: float = 0.0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "center_W", _vec3(self.center_W, "BoxObstacle.center_W"))
-        object.__setattr__(self, "size_m", _vec3(self.size_m, "BoxObstacle.size_m", True))
-        object.__setattr__(self, "yaw_deg", _number(self.yaw_deg, "BoxObstacle.yaw_deg"))
-
-
-@dataclass(frozen=True, eq=False)
-class CylinderObstacle:
-    """A vertical capped cylinder (a pillar, a tree trunk).
-
-    Attributes
-    ----------
-    center_W : (3,) float64, metres, world ENU
-        Middle of the axis (half the height above the bottom cap).
-    radius_m : float
-        Radius [m], > 0.
-    height_m : float
-        Full height [m], > 0.
-    """
-
-    center_W: NDArray[np.float64]
-    radius_m: float
-    height_m: float
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "center_W", _vec3(self.center_W, "CylinderObstacle.center_W"))
-        object.__setattr__(self, "radius_m", _positive(self.radius_m, "CylinderObstacle.radius_m"))
-        object.__setattr__(self, "height_m", _positive(self.height_m, "CylinderObstacle.height_m"))
-
-
-@dataclass(frozen=True, eq=False)
-class SphereObstacle:
-    """A ball (a boulder).
-
-    Attributes
-    ----------
-    center_W : (3,) float64, metres, world ENU
-    radius_m : float
-        Radius [m], > 0.
-    """
-
-    center_W: NDArray[np.float64]
-    radius_m: float
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "center_W", _vec3(self.center_W, "SphereObstacle.center_W"))
-        object.__setattr__(self, "radius_m", _positive(self.radius_m, "SphereObstacle.radius_m"))
-
-
-@dataclass(frozen=True, eq=False)
-class MeshObstacle:
-    """A triangle mesh (a rock face); a solid when watertight, a surface otherwise.
-
-    Attributes
-    ----------
-    path : Path
-        File the mesh was read from (kept so the scene can be written back).
-    vertices_W : (V, 3) float64, metres, world ENU
-    triangles : (T, 3) int64
-        Vertex indices, T >= 1.
-    """
-
-    path: Path
-    vertices_W: NDArray[np.float64]
-    triangles: NDArray[np.int64]
-
-    def __post_init__(self) -> None:
-        verts = np.array(self.vertices_W, dtype=np.float64)
-        tris = np.array(self.triangles, dtype=np.int64)
-        if verts.ndim != 2 or verts.shape[1] != 3 or verts.shape[0] == 0:
-            raise SceneError(f"MeshObstacle.vertices_W: expected shape (V, 3), got {verts.shape}")
-        if not np.all(np.isfinite(verts)):
-            raise SceneError(f"MeshObstacle.vertices_W: {np.sum(~np.isfinite(verts))} NaN/inf")
-        if tris.ndim != 2 or tris.shape[1] != 3 or tris.shape[0] == 0:
-            raise SceneError(f"MeshObstacle.triangles: expected (T, 3), T >= 1, got {tris.shape}")
-        if tris.min() < 0 or tris.max() >= verts.shape[0]:
-            raise SceneError(
-                f"MeshObstacle.triangles: indices must lie in [0, {verts.shape[0]}), "
-                f"got [{tris.min()}, {tris.max()}]"
-            )
-        verts.setflags(write=False)
-        tris.setflags(write=False)
-        object.__setattr__(self, "path", Path(self.path))
-        object.__setattr__(self, "vertices_W", verts)
-        object.__setattr__(self, "triangles", tris)
-
-
-Obstacle = BoxObstacle | CylinderObstacle | SphereObstacle | MeshObstacle
-
-
-def load_mesh_obstacle(path: str | Path) -> MeshObstacle:
-    """Read a PLY/OBJ/STL mesh file into a :class:`MeshObstacle` (coordinates as stored).
-
-    Raises
-    ------
-    SceneError
-        When the file is missing, unreadable or holds no triangles.
-    """
-    from outcrop.planning.mesh_io import load_triangle_mesh  # imports open3d (~1 s): only if needed
-
-    path = Path(path)
-    try:
-        vertices, triangles = load_triangle_mesh(path)
-    except FileNotFoundError:
-        raise SceneError(f"path: mesh file not found: {str(path)!r}") from None
-    except (OSError, ValueError) as err:
-        raise SceneError(f"path: cannot use mesh file {str(path)!r}: {err}") from err
-    try:
-        return MeshObstacle(path=path.resolve(), vertices_W=vertices, triangles=triangles)
-    except SceneError as err:
-        raise SceneError(f"path: mesh file {str(path)!r}: {err}") from err
 
 
 # --- the scene -----------------------------------------------------------------------------
@@ -289,16 +88,14 @@ class Scene:
     geometry: SceneGeometry = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        from outcrop.planning.geometry import SceneGeometry  # geometry imports this module
-
-        lo = _vec3(self.bounds_min_W, "bounds.min")
-        hi = _vec3(self.bounds_max_W, "bounds.max")
+        lo = check_vec3(self.bounds_min_W, "bounds.min")
+        hi = check_vec3(self.bounds_max_W, "bounds.max")
         if np.any(lo >= hi):
             raise SceneError(
                 f"bounds: min must be < max on every axis, got min {lo.tolist()} max {hi.tolist()}"
             )
         for key, attr in (("start", "start_W"), ("goal", "goal_W")):
-            point = _vec3(getattr(self, attr), key)
+            point = check_vec3(getattr(self, attr), key)
             if not is_inside_bounds(point, lo, hi):
                 raise SceneError(
                     f"{key}: {point.tolist()} is outside bounds min {lo.tolist()} max {hi.tolist()}"
@@ -313,7 +110,7 @@ class Scene:
         object.__setattr__(self, "bounds_min_W", lo)
         object.__setattr__(self, "bounds_max_W", hi)
         object.__setattr__(
-            self, "vehicle_radius_m", _positive(self.vehicle_radius_m, "vehicle.radius_m")
+            self, "vehicle_radius_m", check_positive(self.vehicle_radius_m, "vehicle.radius_m")
         )
         object.__setattr__(self, "obstacles", obstacles)
         object.__setattr__(self, "name", str(self.name))
@@ -331,6 +128,23 @@ def is_inside_bounds(point_W: ArrayLike, bounds_min_W: ArrayLike, bounds_max_W: 
 # --- files ---------------------------------------------------------------------------------
 
 
+def _check_keys(
+    d: Any, where: str, required: Sequence[str], optional: Sequence[str] = ()
+) -> Mapping[str, Any]:
+    """``d`` as a mapping with exactly the allowed keys, else SceneError naming the key."""
+    if not isinstance(d, Mapping):
+        raise SceneError(f"{where or 'scene'}: must be a mapping, got {type(d).__name__} {d!r}")
+    prefix = f"{where}." if where else ""
+    allowed = list(required) + list(optional)
+    for key in d:
+        if key not in allowed:
+            raise SceneError(f"{prefix}{key}: unknown key (allowed: {', '.join(allowed)})")
+    for key in required:
+        if key not in d:
+            raise SceneError(f"{prefix}{key}: missing required key")
+    return d
+
+
 def _obstacle_from_dict(d: Any, i: int, base_dir: Path) -> Obstacle:
     where = f"obstacles[{i}]"
     if not isinstance(d, Mapping):
@@ -339,21 +153,22 @@ def _obstacle_from_dict(d: Any, i: int, base_dir: Path) -> Obstacle:
     if kind == "box":
         _check_keys(d, where, ("type", "center", "size"), ("yaw_deg",))
         return BoxObstacle(
-            _vec3(d["center"], f"{where}.center"),
-            _vec3(d["size"], f"{where}.size", positive=True),
-            _number(d.get("yaw_deg", 0.0), f"{where}.yaw_deg"),
+            check_vec3(d["center"], f"{where}.center"),
+            check_vec3(d["size"], f"{where}.size", positive=True),
+            check_number(d.get("yaw_deg", 0.0), f"{where}.yaw_deg"),
         )
     if kind == "cylinder":
         _check_keys(d, where, ("type", "center", "radius", "height"))
         return CylinderObstacle(
-            _vec3(d["center"], f"{where}.center"),
-            _positive(d["radius"], f"{where}.radius"),
-            _positive(d["height"], f"{where}.height"),
+            check_vec3(d["center"], f"{where}.center"),
+            check_positive(d["radius"], f"{where}.radius"),
+            check_positive(d["height"], f"{where}.height"),
         )
     if kind == "sphere":
         _check_keys(d, where, ("type", "center", "radius"))
         return SphereObstacle(
-            _vec3(d["center"], f"{where}.center"), _positive(d["radius"], f"{where}.radius")
+            check_vec3(d["center"], f"{where}.center"),
+            check_positive(d["radius"], f"{where}.radius"),
         )
     if kind == "mesh":
         _check_keys(d, where, ("type", "path"))
@@ -395,7 +210,7 @@ def scene_from_dict(
     _check_keys(d, "", ("bounds", "start", "goal", "obstacles"), ("vehicle", "name"))
     bounds = _check_keys(d["bounds"], "bounds", ("min", "max"))
     vehicle = _check_keys(d.get("vehicle", {}), "vehicle", (), ("radius_m",))
-    radius_m = _positive(vehicle.get("radius_m", 0.35), "vehicle.radius_m")
+    radius_m = check_positive(vehicle.get("radius_m", 0.35), "vehicle.radius_m")
     scene_name = d.get("name", name)
     if not isinstance(scene_name, str):
         raise SceneError(f"name: must be a string, got {scene_name!r}")
@@ -405,10 +220,10 @@ def scene_from_dict(
     base = Path.cwd() if base_dir is None else Path(base_dir)
     obstacles = tuple(_obstacle_from_dict(entry, i, base) for i, entry in enumerate(entries))
     return Scene(
-        bounds_min_W=_vec3(bounds["min"], "bounds.min"),
-        bounds_max_W=_vec3(bounds["max"], "bounds.max"),
-        start_W=_vec3(d["start"], "start"),
-        goal_W=_vec3(d["goal"], "goal"),
+        bounds_min_W=check_vec3(bounds["min"], "bounds.min"),
+        bounds_max_W=check_vec3(bounds["max"], "bounds.max"),
+        start_W=check_vec3(d["start"], "start"),
+        goal_W=check_vec3(d["goal"], "goal"),
         vehicle_radius_m=radius_m,
         obstacles=obstacles,
         name=scene_name,

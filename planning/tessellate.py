@@ -10,14 +10,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.planning.scene import (
+from outcrop.planning.obstacles import (
     BoxObstacle,
     CylinderObstacle,
     MeshObstacle,
     Obstacle,
-    Scene,
     SphereObstacle,
 )
+from outcrop.planning.scene import Scene
 
 _BOX_FACES = np.array(
     [

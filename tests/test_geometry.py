@@ -12,15 +12,14 @@ from numpy.typing import NDArray
 
 from outcrop.planning.geometry import SceneGeometry
 from outcrop.planning.mesh_io import MeshDistance, is_watertight, load_triangle_mesh
-from outcrop.planning.scene import (
+from outcrop.planning.obstacles import (
     BoxObstacle,
     CylinderObstacle,
     MeshObstacle,
     Obstacle,
     SphereObstacle,
-    load_scene,
-    scene_from_dict,
 )
+from outcrop.planning.scene import load_scene, scene_from_dict
 
 
 def rot_z(yaw_deg: float) -> NDArray[np.float64]:

@@ -14,18 +14,15 @@ import pytest
 import yaml
 from conftest import SCENES
 
-from outcrop.planning.result import PlanStatus
-from outcrop.planning.scene import (
+from outcrop.planning.obstacles import (
     BoxObstacle,
     CylinderObstacle,
     MeshObstacle,
-    Scene,
     SceneError,
     SphereObstacle,
-    load_scene,
-    scene_from_dict,
-    scene_to_dict,
 )
+from outcrop.planning.result import PlanStatus
+from outcrop.planning.scene import Scene, load_scene, scene_from_dict, scene_to_dict
 
 BUNDLED = ["outcrop_face", "pillars", "window_wall", "mixed"]
 

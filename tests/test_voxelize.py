@@ -12,15 +12,14 @@ from numpy.typing import NDArray
 
 from outcrop.planning import voxelize
 from outcrop.planning.geometry import SceneGeometry
-from outcrop.planning.scene import (
+from outcrop.planning.obstacles import (
     BoxObstacle,
     CylinderObstacle,
     MeshObstacle,
     Obstacle,
     SphereObstacle,
-    load_scene,
-    scene_from_dict,
 )
+from outcrop.planning.scene import load_scene, scene_from_dict
 
 Boxes = tuple[NDArray[np.float64], NDArray[np.float64]]
 

@@ -44,7 +44,8 @@ from outcrop.flight.recording import FlightRecorder
 from outcrop.flight.runner import FlightConfig, fly_mission, print_progress
 from outcrop.flight.strategy import Strategy
 from outcrop.flight.vehicle import ClearanceProbe, Clock, CrashProbe, LinkError, WallClock
-from outcrop.planning.scene import Scene, SceneError, load_scene
+from outcrop.planning.obstacles import SceneError
+from outcrop.planning.scene import Scene, load_scene
 
 __all__ = ["run_fly"]
 

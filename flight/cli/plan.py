@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from outcrop.flight.cli.options import parse_point, write_json
+from outcrop.planning.obstacles import SceneError
 from outcrop.planning.ompl_planner import OmplConfig
 from outcrop.planning.planner import (
     PlannerConfig,
@@ -17,7 +18,7 @@ from outcrop.planning.planner import (
     plan_scene,
 )
 from outcrop.planning.result import PlanStatus
-from outcrop.planning.scene import Scene, SceneError, load_scene
+from outcrop.planning.scene import Scene, load_scene
 
 # map voxels are boxes already: the field takes them as they are (any resolution finer
 # than the voxels keeps each box whole)

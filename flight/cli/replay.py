@@ -25,9 +25,9 @@ from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
 from outcrop.perception.dataset import DatasetError, DepthDataset
 from outcrop.perception.filters import DepthFilterConfig, filter_depth
 from outcrop.planning.map_scene import scene_from_map
+from outcrop.planning.obstacles import SceneError
 from outcrop.planning.planner import PlannerConfig, build_field, plan_scene
 from outcrop.planning.plot import plot_map
-from outcrop.planning.scene import SceneError
 
 
 def _stats_ms(values: list[float]) -> dict:

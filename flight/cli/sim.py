@@ -74,7 +74,8 @@ def run_sim(args: argparse.Namespace) -> int:
     from outcrop.flight.sim.dynamics import DynamicsConfig
     from outcrop.flight.sim.state import SimVehicleConfig
     from outcrop.flight.sim.vehicle import SimVehicle
-    from outcrop.planning.scene import SceneError, load_scene
+    from outcrop.planning.obstacles import SceneError
+    from outcrop.planning.scene import load_scene
 
     try:
         scene = load_scene(args.scene)
