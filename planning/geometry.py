@@ -33,7 +33,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from outcrop.planning import voxelize
+from outcrop.planning import mesh_voxels, voxelize
 from outcrop.planning.obstacles import (
     BoxObstacle,
     CylinderObstacle,
@@ -499,7 +499,7 @@ class SceneGeometry:
                     if fill_meshes and mesh.is_watertight
                     else None
                 )
-                lo, hi = voxelize.mesh_to_boxes(ob.vertices_W, ob.triangles, res, fill)
+                lo, hi = mesh_voxels.mesh_to_boxes(ob.vertices_W, ob.triangles, res, fill)
             lows.append(lo)
             highs.append(hi)
         lo_all, hi_all = np.concatenate(lows), np.concatenate(highs)

@@ -10,7 +10,7 @@ import pytest
 from conftest import SCENES
 from numpy.typing import NDArray
 
-from outcrop.planning import voxelize
+from outcrop.planning import mesh_voxels, voxelize
 from outcrop.planning.geometry import SceneGeometry
 from outcrop.planning.obstacles import (
     BoxObstacle,
@@ -176,7 +176,7 @@ def test_triangle_voxels_have_no_gaps_and_no_strays() -> None:
     verts = np.array([[0.13, 0.21, 0.07], [3.71, 1.02, 2.43], [1.17, 2.93, 0.61]])
     tris = np.array([[0, 1, 2]])
     voxel = 0.25
-    occ = voxelize.triangles_to_voxels(verts, tris, voxel, np.zeros(3), (16, 13, 11))
+    occ = mesh_voxels.triangles_to_voxels(verts, tris, voxel, np.zeros(3), (16, 13, 11))
     on = surface_samples(rng, verts, tris, per_tri=20000)
     idx = np.floor(on / voxel).astype(int)
     assert occ[idx[:, 0], idx[:, 1], idx[:, 2]].all()
@@ -234,8 +234,8 @@ def test_chunked_voxelisation_matches_one_grid() -> None:
     assert isinstance(rock, MeshObstacle)
     geo = SceneGeometry([rock])
     fill = geo.signed_distance
-    whole = voxelize.mesh_to_boxes(rock.vertices_W, rock.triangles, 0.3, fill)
-    chunked = voxelize.mesh_to_boxes(
+    whole = mesh_voxels.mesh_to_boxes(rock.vertices_W, rock.triangles, 0.3, fill)
+    chunked = mesh_voxels.mesh_to_boxes(
         rock.vertices_W, rock.triangles, 0.3, fill, max_grid_voxels=200
     )
     assert len(chunked[0]) > len(whole[0])
