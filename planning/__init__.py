@@ -5,10 +5,10 @@ signed distances), ``candidate_grid`` (its numba kernels), ``mesh_io`` (the Open
 ``voxelize`` (obstacles → field boxes), ``mesh_voxels`` (meshes → field boxes, through
 voxels), ``tessellate`` (obstacles → triangles), ``map_scene`` (an occupancy map as a
 scene), ``field`` (the sigmoid field), ``gradient`` / ``safe_zone`` / ``moving_points`` (the
-thesis's planners), ``ompl_planner`` (the OMPL adapter), ``postprocess`` (shortcut and
-smoothing), ``planner`` (the default planner and the one entry point,
-:func:`planning.planner.plan_scene`), ``metrics``, ``scenarios`` and ``benchmark``
-(``outcrop bench planners``), ``plot``.
+thesis's planners), ``ompl_planner`` (the OMPL adapter), ``validity`` (its state and segment
+checks, without ompl), ``postprocess`` (shortcut and smoothing), ``planner`` (the default
+planner and the one entry point, :func:`planning.planner.plan_scene`), ``metrics``,
+``scenarios`` and ``benchmark`` (``outcrop bench planners``), ``plot``.
 """
 
 from outcrop.planning.result import PlanResult, PlanStatus

@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from outcrop.planning.ompl_planner import PLANNER_NAMES, OmplConfig, plan_ompl, segment_points
+from outcrop.planning.ompl_planner import PLANNER_NAMES, OmplConfig, plan_ompl
 from outcrop.planning.result import PlanStatus
+from outcrop.planning.validity import segment_points
 
 MIN_CLEARANCE_M = 0.5
 
