@@ -8,7 +8,9 @@ scene), ``field`` (the sigmoid field), ``gradient`` / ``safe_zone`` / ``moving_p
 thesis's planners), ``ompl_planner`` (the OMPL adapter), ``validity`` (its state and segment
 checks, without ompl), ``postprocess`` (shortcut and smoothing), ``planner`` (the default
 planner and the one entry point, :func:`planning.planner.plan_scene`), ``metrics``,
-``scenarios`` and ``benchmark`` (``outcrop bench planners``), ``plot``.
+``scenarios`` (the seeded scenes of ``outcrop bench planners``) with ``scenario_shapes``
+(their building blocks) and ``scenario_clutter`` (the thesis layouts and the forests),
+``plot``.
 """
 
 from outcrop.planning.result import PlanResult, PlanStatus
