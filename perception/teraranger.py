@@ -4,8 +4,7 @@
 :class:`Evo64pxFrame`; :class:`Evo60m` streams :class:`Evo60mReading`.  ``replay_evo64px`` /
 ``replay_evo60m`` turn a raw capture (bytes exactly as read from the port) into timestamped
 frames.  Failures raise :class:`TerarangerError` with a one-line reason.  The wire protocol
-is in :mod:`perception.teraranger_protocol` (re-exported here); this is the only module that
-imports pyserial.
+is in :mod:`perception.teraranger_protocol`; this is the only module that imports pyserial.
 
 The single-beam Evo's replies to commands are not documented (Terabee's own driver sends
 the binary-mode command and reads no reply), so :meth:`Evo60m.start` awaits none.
@@ -36,13 +35,7 @@ from outcrop.perception.teraranger_protocol import (
     Evo64pxParser,
     Evo64pxRangeMode,
     ParserStats,
-    PixelStatus,
     StreamParser,
-    build_command,
-    decode_evo60m_frame,
-    decode_evo64px_frame,
-    encode_evo60m_frame,
-    encode_evo64px_frame,
     parse_ack,
 )
 
@@ -382,30 +375,11 @@ class Evo60m(_SerialDevice[Evo60mReading]):
 
 
 __all__ = [
-    "AckResult",
-    "AckStatus",
-    "build_command",
-    "decode_evo60m_frame",
-    "decode_evo64px_frame",
-    "encode_evo60m_frame",
-    "encode_evo64px_frame",
     "Evo60m",
-    "Evo60mCommand",
-    "Evo60mParser",
-    "Evo60mReading",
     "Evo64px",
-    "Evo64pxCommand",
-    "Evo64pxFrame",
-    "Evo64pxLayout",
-    "Evo64pxParser",
-    "Evo64pxRangeMode",
-    "parse_ack",
-    "ParserStats",
-    "PixelStatus",
     "Replay",
     "replay_evo60m",
     "replay_evo64px",
-    "StreamParser",
     "TerarangerError",
     "TerarangerSerialConfig",
 ]

@@ -23,29 +23,31 @@ import serial
 from outcrop.perception.crc import crc8, crc32_mpeg2
 from outcrop.perception.frame import sensor_model
 from outcrop.perception.teraranger import (
+    Evo60m,
+    Evo64px,
+    TerarangerError,
+    TerarangerSerialConfig,
+    replay_evo60m,
+    replay_evo64px,
+)
+from outcrop.perception.teraranger_protocol import (
     AckResult,
     AckStatus,
-    Evo60m,
     Evo60mCommand,
     Evo60mParser,
     Evo60mReading,
-    Evo64px,
     Evo64pxCommand,
     Evo64pxFrame,
     Evo64pxLayout,
     Evo64pxParser,
     Evo64pxRangeMode,
     PixelStatus,
-    TerarangerError,
-    TerarangerSerialConfig,
     build_command,
     decode_evo60m_frame,
     decode_evo64px_frame,
     encode_evo60m_frame,
     encode_evo64px_frame,
     parse_ack,
-    replay_evo60m,
-    replay_evo64px,
 )
 
 CAPTURES = ("normal_range", "close_range", "out_of_range", "garbage")
