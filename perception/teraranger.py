@@ -23,20 +23,22 @@ from typing import Any, Generic, TypeVar
 
 import serial
 
-from outcrop.perception.teraranger_protocol import (
+from outcrop.perception.teraranger_commands import (
     AckResult,
     AckStatus,
     Evo60mCommand,
+    Evo64pxCommand,
+    Evo64pxRangeMode,
+    parse_ack,
+)
+from outcrop.perception.teraranger_protocol import (
     Evo60mParser,
     Evo60mReading,
-    Evo64pxCommand,
     Evo64pxFrame,
     Evo64pxLayout,
     Evo64pxParser,
-    Evo64pxRangeMode,
     ParserStats,
     StreamParser,
-    parse_ack,
 )
 
 F = TypeVar("F")

@@ -30,24 +30,26 @@ from outcrop.perception.teraranger import (
     replay_evo60m,
     replay_evo64px,
 )
-from outcrop.perception.teraranger_protocol import (
+from outcrop.perception.teraranger_commands import (
     AckResult,
     AckStatus,
     Evo60mCommand,
+    Evo64pxCommand,
+    Evo64pxRangeMode,
+    build_command,
+    parse_ack,
+)
+from outcrop.perception.teraranger_protocol import (
     Evo60mParser,
     Evo60mReading,
-    Evo64pxCommand,
     Evo64pxFrame,
     Evo64pxLayout,
     Evo64pxParser,
-    Evo64pxRangeMode,
     PixelStatus,
-    build_command,
     decode_evo60m_frame,
     decode_evo64px_frame,
     encode_evo60m_frame,
     encode_evo64px_frame,
-    parse_ack,
 )
 
 CAPTURES = ("normal_range", "close_range", "out_of_range", "garbage")
