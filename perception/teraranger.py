@@ -31,11 +31,9 @@ from outcrop.perception.teraranger_commands import (
     Evo64pxRangeMode,
     parse_ack,
 )
+from outcrop.perception.teraranger_frames import Evo60mReading, Evo64pxFrame, Evo64pxLayout
 from outcrop.perception.teraranger_protocol import (
     Evo60mParser,
-    Evo60mReading,
-    Evo64pxFrame,
-    Evo64pxLayout,
     Evo64pxParser,
     ParserStats,
     StreamParser,

@@ -39,13 +39,15 @@ from outcrop.perception.teraranger_commands import (
     build_command,
     parse_ack,
 )
-from outcrop.perception.teraranger_protocol import (
-    Evo60mParser,
+from outcrop.perception.teraranger_frames import (
     Evo60mReading,
     Evo64pxFrame,
     Evo64pxLayout,
-    Evo64pxParser,
     PixelStatus,
+)
+from outcrop.perception.teraranger_protocol import (
+    Evo60mParser,
+    Evo64pxParser,
     decode_evo60m_frame,
     decode_evo64px_frame,
     encode_evo60m_frame,
