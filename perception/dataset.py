@@ -37,13 +37,13 @@ Decisions (see :class:`DatasetReadConfig` for the numbers):
   16-bit (an 8-bit PNG, a 16-bit RGB PNG) is WRONG_PIXEL_FORMAT.
 
 The writer (flights record with it, tests build datasets with it) is
-:class:`perception.dataset_writer.DatasetWriter`.
+:class:`perception.dataset_writer.DatasetWriter`; what both share (sensor.json, the
+INCOMPLETE marker, :class:`DatasetError`) is in :mod:`perception.dataset_format`.
 """
 
 from __future__ import annotations
 
 import enum
-import json
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -54,14 +54,17 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.perception.frame import DepthFrame, Intrinsics, SensorModel, radial_to_depth
+from outcrop.perception.dataset_format import (
+    INCOMPLETE_MARKER,
+    DatasetError,
+    DatasetSensor,
+    read_sensor_json,
+)
+from outcrop.perception.frame import DepthFrame, radial_to_depth
 from outcrop.perception.poses import PoseTable, read_groundtruth
 
 __all__ = [
-    "INCOMPLETE_MARKER",
-    "DatasetError",
     "DatasetReadConfig",
-    "DatasetSensor",
     "DatasetSummary",
     "DepthDataset",
     "DepthImageError",
@@ -69,21 +72,10 @@ __all__ = [
     "SkippedFrame",
     "read_dataset",
     "read_depth_png",
-    "read_sensor_json",
 ]
 
-INCOMPLETE_MARKER = "INCOMPLETE"
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _UINT16_NO_READING = 65535  # saturated / invalid marker (7-Scenes, some Kinect tools)
-_REQUIRED_KEYS = (
-    "model", "width", "height", "fx", "fy", "cx", "cy",
-    "depth_units_per_m", "min_range_m", "max_range_m", "depth_is_radial",
-)  # fmt: skip
-_OPTIONAL_KEYS = ("cam2body",)
-
-
-class DatasetError(ValueError):
-    """The dataset cannot be read at all; the message is a one-line reason."""
 
 
 class SkipReason(enum.Enum):
@@ -132,40 +124,6 @@ class DatasetReadConfig:
             )
         if not 0 < self.quat_norm_tol < 0.5:
             raise ValueError(f"quat_norm_tol must be in (0, 0.5), got {self.quat_norm_tol!r}")
-
-
-@dataclass(frozen=True, eq=False)
-class DatasetSensor:
-    """The contents of sensor.json.
-
-    Attributes
-    ----------
-    model : SensorModel
-        Name (``"realsense-d435"``, ``"kinect-v1"``, ...), intrinsics, range limits [m] and
-        whether the PNG values are distances along the ray.
-    depth_units_per_m : float
-        PNG value of one metre (TUM 5000, outcrop 1000).
-    cam2body : (4, 4) float64 or None
-        Pose of the camera (optical frame) in the body frame (FLU), when recorded.
-    """
-
-    model: SensorModel
-    depth_units_per_m: float
-    cam2body: NDArray[np.float64] | None = None
-
-    def to_json(self) -> dict[str, object]:
-        """The sensor.json object."""
-        m, intr = self.model, self.model.intrinsics
-        out: dict[str, object] = {
-            "model": m.name, "width": intr.width, "height": intr.height,
-            "fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy,
-            "depth_units_per_m": self.depth_units_per_m,
-            "min_range_m": m.min_range_m, "max_range_m": m.max_range_m,
-            "depth_is_radial": m.depth_is_radial,
-        }  # fmt: skip
-        if self.cam2body is not None:
-            out["cam2body"] = np.asarray(self.cam2body).tolist()
-        return out
 
 
 @dataclass(frozen=True)
@@ -274,81 +232,6 @@ def read_depth_png(
     depth = image.astype(np.float32) / np.float32(depth_units_per_m)
     depth[image == _UINT16_NO_READING] = 0.0
     return depth
-
-
-def read_sensor_json(path: str | Path) -> DatasetSensor:
-    """Read and validate sensor.json; DatasetError naming the bad or unknown key."""
-    path = Path(path)
-    try:
-        raw = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: sensor.json is missing") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{path}: not readable JSON ({exc})") from None
-    if not isinstance(raw, dict):
-        raise DatasetError(f"{path}: must hold a JSON object, got {type(raw).__name__}")
-    for key in raw:
-        if key not in _REQUIRED_KEYS + _OPTIONAL_KEYS:
-            raise DatasetError(f"{path}: unknown key {key!r}")
-    for key in _REQUIRED_KEYS:
-        if key not in raw:
-            raise DatasetError(f"{path}: missing key {key!r}")
-
-    def number(key: str, integer: bool = False) -> float:
-        v = raw[key]
-        ok = isinstance(v, int) if integer else isinstance(v, int | float)
-        if isinstance(v, bool) or not ok or not math.isfinite(v):
-            kind = "an integer" if integer else "a finite number"
-            raise DatasetError(f"{path}: {key!r} must be {kind}, got {v!r}")
-        return v
-
-    if not isinstance(raw["model"], str) or not raw["model"]:
-        raise DatasetError(f"{path}: 'model' must be a non-empty string, got {raw['model']!r}")
-    if not isinstance(raw["depth_is_radial"], bool):
-        raise DatasetError(
-            f"{path}: 'depth_is_radial' must be true or false, got {raw['depth_is_radial']!r}"
-        )
-    units = number("depth_units_per_m")
-    if units <= 0:
-        raise DatasetError(f"{path}: 'depth_units_per_m' must be > 0, got {units!r}")
-    try:
-        intr = Intrinsics(
-            int(number("width", True)),
-            int(number("height", True)),
-            number("fx"),
-            number("fy"),
-            number("cx"),
-            number("cy"),
-        )
-        model = SensorModel(
-            raw["model"], intr, number("min_range_m"), number("max_range_m"), raw["depth_is_radial"]
-        )
-    except ValueError as exc:
-        if isinstance(exc, DatasetError):
-            raise
-        raise DatasetError(f"{path}: {exc}") from None
-    cam2body = None
-    if "cam2body" in raw:
-        cam2body = check_rigid(raw["cam2body"], f"{path}: 'cam2body'")
-    return DatasetSensor(model, float(units), cam2body)
-
-
-def check_rigid(value: object, what: str) -> NDArray[np.float64]:
-    """``value`` as a (4, 4) float64 rigid transform, or DatasetError starting with ``what``."""
-    try:
-        m = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise DatasetError(f"{what} must be a 4x4 matrix of numbers") from None
-    if m.shape != (4, 4) or not np.all(np.isfinite(m)):
-        raise DatasetError(f"{what} must be a finite 4x4 matrix, got shape {m.shape}")
-    rot = m[:3, :3]
-    if (
-        not np.allclose(m[3], [0, 0, 0, 1])
-        or not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6)
-        or np.linalg.det(rot) < 0
-    ):
-        raise DatasetError(f"{what} must be a rigid transform (rotation, translation, 0 0 0 1)")
-    return m
 
 
 @dataclass(frozen=True)

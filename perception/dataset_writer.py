@@ -15,7 +15,12 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.perception.dataset import INCOMPLETE_MARKER, DatasetError, DatasetSensor, check_rigid
+from outcrop.perception.dataset_format import (
+    INCOMPLETE_MARKER,
+    DatasetError,
+    DatasetSensor,
+    check_rigid,
+)
 from outcrop.perception.frame import DepthFrame, SensorModel
 from outcrop.perception.poses import format_pose_line
 

@@ -12,8 +12,6 @@ import pytest
 from scipy.spatial import cKDTree
 
 from outcrop.perception.dataset import (
-    INCOMPLETE_MARKER,
-    DatasetError,
     DatasetReadConfig,
     DatasetSummary,
     DepthDataset,
@@ -22,6 +20,7 @@ from outcrop.perception.dataset import (
     read_dataset,
     read_depth_png,
 )
+from outcrop.perception.dataset_format import INCOMPLETE_MARKER, DatasetError
 from outcrop.perception.dataset_writer import DatasetWriter
 from outcrop.perception.frame import DepthFrame, Intrinsics, SensorModel
 from outcrop.perception.poses import matrix_to_quat_xyzw, quat_xyzw_to_matrix

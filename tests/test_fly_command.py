@@ -22,7 +22,7 @@ from loopback import free_udp_port, wait_within
 from outcrop.flight.sim.state import Px4Mode, SimVehicleConfig
 from outcrop.flight.sim.vehicle import SimVehicle
 from outcrop.perception.dataset import DepthDataset
-from outcrop.perception.dataset_writer import INCOMPLETE_MARKER
+from outcrop.perception.dataset_format import INCOMPLETE_MARKER
 
 pytest.importorskip("mavsdk.asyncio")
 

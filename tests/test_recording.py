@@ -23,7 +23,8 @@ from outcrop.flight.recording import (
 )
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.mapping.occupancy_types import MappingConfig
-from outcrop.perception.dataset import INCOMPLETE_MARKER, DepthDataset
+from outcrop.perception.dataset import DepthDataset
+from outcrop.perception.dataset_format import INCOMPLETE_MARKER
 from outcrop.perception.frame import SENSORS, DepthFrame
 
 SENSOR = SENSORS["terabee-3dcam"]

@@ -22,7 +22,8 @@ from tqdm import tqdm
 from outcrop.flight.cli.options import write_json
 from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
 from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
-from outcrop.perception.dataset import DatasetError, DepthDataset
+from outcrop.perception.dataset import DepthDataset
+from outcrop.perception.dataset_format import DatasetError
 from outcrop.perception.filters import DepthFilterConfig, filter_depth
 from outcrop.planning.map_scene import scene_from_map
 from outcrop.planning.obstacles import SceneError
