@@ -1,4 +1,6 @@
-"""perception.dataset / dataset_writer: the dataset directory, on synthetic and real data."""
+"""perception.dataset: reading the dataset directory; bad frames are skipped and counted, a
+dataset that cannot be read at all is an error.
+"""
 
 from __future__ import annotations
 
@@ -9,60 +11,19 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from scipy.spatial import cKDTree
+from synthetic_dataset import INTR, N_FRAMES, SENSOR, make_frames, png_of
 
 from outcrop.perception.dataset import (
     DatasetReadConfig,
-    DatasetSummary,
     DepthDataset,
     DepthImageError,
     SkipReason,
     read_dataset,
     read_depth_png,
 )
-from outcrop.perception.dataset_format import INCOMPLETE_MARKER, DatasetError
+from outcrop.perception.dataset_format import DatasetError
 from outcrop.perception.dataset_writer import DatasetWriter
-from outcrop.perception.frame import DepthFrame, Intrinsics, SensorModel
-from outcrop.perception.poses import matrix_to_quat_xyzw, quat_xyzw_to_matrix
-
-INTR = Intrinsics(16, 12, 20.0, 20.0, 7.5, 5.5)
-SENSOR = SensorModel("test-cam", INTR, 0.1, 10.0, False)
-N_FRAMES = 6
-
-
-def random_pose(rng: np.random.Generator) -> np.ndarray:
-    q = rng.normal(size=4)
-    pose = np.eye(4)
-    pose[:3, :3] = quat_xyzw_to_matrix(q / np.linalg.norm(q))
-    pose[:3, 3] = rng.uniform(-5, 5, 3)
-    return pose
-
-
-def make_frames(seed: int = 0, n: int = N_FRAMES) -> list[DepthFrame]:
-    rng = np.random.default_rng(seed)
-    frames = []
-    for i in range(n):
-        depth = rng.uniform(0.5, 4.0, (INTR.height, INTR.width)).astype(np.float32)
-        depth[rng.random(depth.shape) < 0.1] = 0.0
-        frames.append(DepthFrame(depth, INTR, random_pose(rng), 10.0 + i / 30, SENSOR.name))
-    return frames
-
-
-@pytest.fixture
-def dataset_dir(tmp_path: Path) -> Path:
-    root = tmp_path / "seq"
-    with DatasetWriter(root, SENSOR) as writer:
-        for f in make_frames():
-            writer.write(f)
-    return root
-
-
-def depth_lines(root: Path) -> list[str]:
-    return [ln for ln in (root / "depth.txt").read_text().splitlines() if not ln.startswith("#")]
-
-
-def png_of(root: Path, i: int) -> Path:
-    return root / depth_lines(root)[i].split()[1]
+from outcrop.perception.frame import DepthFrame
 
 
 def edit_lines(path: Path, fn: Callable[[list[str]], list[str]]) -> None:
@@ -78,84 +39,6 @@ def only_skip(root: Path, reason: SkipReason, n: int = 1) -> None:
     assert summary.n_read == len(frames) == N_FRAMES - n
     assert summary.n_listed == N_FRAMES
     assert reason.value in summary.describe()
-
-
-# --- writer round trip -------------------------------------------------------------------
-
-
-def test_writer_round_trip(dataset_dir: Path) -> None:
-    frames, summary = read_dataset(dataset_dir)
-    assert summary.n_read == N_FRAMES and summary.n_skipped == 0 and not summary.incomplete
-    assert not (dataset_dir / INCOMPLETE_MARKER).exists()
-    for got, want in zip(frames, make_frames(), strict=True):
-        assert got.intrinsics == INTR and got.sensor == "test-cam"
-        assert got.timestamp_s == pytest.approx(want.timestamp_s, abs=1e-6)
-        np.testing.assert_allclose(got.cam2world, want.cam2world, atol=1e-8)
-        np.testing.assert_allclose(got.depth_m, want.depth_m, atol=0.5e-3)  # 1 mm units
-        np.testing.assert_array_equal(got.depth_m == 0, want.depth_m == 0)
-    sensor = json.loads((dataset_dir / "sensor.json").read_text())
-    assert sensor["depth_units_per_m"] == 1000 and sensor["depth_is_radial"] is False
-    png = cv2.imread(str(png_of(dataset_dir, 0)), cv2.IMREAD_UNCHANGED)
-    assert png is not None and png.dtype == np.uint16 and png.shape == (12, 16)
-
-
-def test_writer_tum_units_cam2body_nan_and_far(tmp_path: Path) -> None:
-    cam2body = np.eye(4)
-    cam2body[:3, :3] = [[0, 0, 1], [-1, 0, 0], [0, -1, 0]]  # optical -> FLU
-    depth = np.full((12, 16), 2.0, np.float32)
-    depth[0, 0], depth[0, 1] = np.nan, 20.0  # 20 m does not fit at 5000 units/m
-    with DatasetWriter(tmp_path / "s", SENSOR, depth_units_per_m=5000, cam2body=cam2body) as w:
-        w.write(DepthFrame(depth, INTR, np.eye(4), 0.0, "test-cam"))
-    ds = DepthDataset.open(tmp_path / "s")
-    assert ds.sensor.depth_units_per_m == 5000
-    np.testing.assert_array_equal(ds.sensor.cam2body, cam2body)
-    (frame,) = list(ds)
-    assert frame.depth_m[0, 0] == 0 and frame.depth_m[0, 1] == 0 and frame.depth_m[5, 5] == 2.0
-
-
-def test_crash_leaves_marker_and_reader_reports_incomplete(tmp_path: Path) -> None:
-    root = tmp_path / "crashed"
-    with pytest.raises(RuntimeError, match="link lost"), DatasetWriter(root, SENSOR) as writer:
-        for f in make_frames()[:3]:
-            writer.write(f)
-        raise RuntimeError("link lost")
-    assert (root / INCOMPLETE_MARKER).exists()
-    frames, summary = read_dataset(root)
-    assert len(frames) == 3 and summary.incomplete
-    assert "recording INCOMPLETE" in summary.describe()
-
-
-def test_writer_rejects_bad_use(tmp_path: Path) -> None:
-    (tmp_path / "full").mkdir()
-    (tmp_path / "full" / "x").write_text("x")
-    with pytest.raises(DatasetError, match="not an empty folder; refusing to write"):
-        DatasetWriter(tmp_path / "full", SENSOR)
-    w = DatasetWriter(tmp_path / "w", SENSOR)
-    assert (tmp_path / "w" / INCOMPLETE_MARKER).exists()  # while recording
-    f0 = make_frames()[0]
-    w.write(f0)
-    with pytest.raises(ValueError, match="timestamps must increase"):
-        w.write(f0)
-    other = Intrinsics(16, 12, 21.0, 20.0, 7.5, 5.5)
-    with pytest.raises(ValueError, match="frame intrinsics .* differ from the sensor's"):
-        w.write(DepthFrame(f0.depth_m, other, np.eye(4), 99.0, "x"))
-    w.close()
-    assert not (tmp_path / "w" / INCOMPLETE_MARKER).exists()
-    with pytest.raises(RuntimeError, match="DatasetWriter is closed"):
-        w.write(f0)
-    with pytest.raises(DatasetError, match="cam2body must be a rigid transform"):
-        DatasetWriter(tmp_path / "c", SENSOR, cam2body=2 * np.eye(4))
-
-
-def test_quaternion_round_trip() -> None:
-    rng = np.random.default_rng(3)
-    for _ in range(200):
-        rot = random_pose(rng)[:3, :3]
-        q = matrix_to_quat_xyzw(rot)
-        assert q[3] >= 0 and np.linalg.norm(q) == pytest.approx(1.0)
-        np.testing.assert_allclose(quat_xyzw_to_matrix(q), rot, atol=1e-12)
-    # 180° about x: the branch where w = 0
-    np.testing.assert_allclose(matrix_to_quat_xyzw(np.diag([1.0, -1.0, -1.0])), [1, 0, 0, 0])
 
 
 # --- bad frames: skipped, counted, the run goes on ---------------------------------------
@@ -363,68 +246,3 @@ def test_error_messages_are_one_line(dataset_dir: Path) -> None:
     with pytest.raises(DatasetError) as info:
         DepthDataset.open(dataset_dir)
     assert "\n" not in str(info.value)
-
-
-# --- real data ---------------------------------------------------------------------------
-
-
-Kitchen = tuple[list[DepthFrame], DatasetSummary]
-
-
-@pytest.fixture
-def kitchen(shared_data: Path) -> Kitchen:
-    return read_dataset(shared_data / "kitchen_7scenes")
-
-
-def test_kitchen_replays_50_frames(kitchen: Kitchen) -> None:
-    frames, summary = kitchen
-    assert len(frames) == 50 and summary.n_skipped == 0 and not summary.incomplete
-    assert frames[0].intrinsics == Intrinsics(640, 480, 585.0, 585.0, 320.0, 240.0)
-    assert frames[1].timestamp_s - frames[0].timestamp_s == pytest.approx(1 / 30, abs=1e-5)
-    depth = np.concatenate([f.depth_m[f.depth_m > 0] for f in frames])
-    assert depth.min() >= 0.5 and np.percentile(depth, 99.9) <= 2.95 and depth.max() < 3.1
-    holes = np.mean([np.mean(f.depth_m == 0) for f in frames])
-    assert 0.05 < holes < 0.2  # "~10 % holes"
-
-
-def test_kitchen_camera_motion_and_cloud_extent(kitchen: Kitchen) -> None:
-    frames, _ = kitchen
-    origins = np.array([f.origin_W for f in frames])
-    path_m = np.linalg.norm(np.diff(origins, axis=0), axis=1).sum()
-    assert path_m == pytest.approx(0.25, abs=0.03)
-    cloud = np.concatenate([f.points_W() for f in frames[::5]])
-    extent = np.percentile(cloud, 99.9, axis=0) - np.percentile(cloud, 0.1, axis=0)
-    np.testing.assert_allclose(extent, [2.5, 2.3, 2.2], rtol=0.15)
-
-
-def covisible_nn_median(a: DepthFrame, b: DepthFrame, b2world: np.ndarray) -> float:
-    """Median distance from a's points that b sees (in b's image, with a reading) to b's."""
-    pts = a.points_W()[::7]
-    world2b = np.linalg.inv(b2world)
-    pc = pts @ world2b[:3, :3].T + world2b[:3, 3]
-    i = b.intrinsics
-    z = np.where(pc[:, 2] > 1e-6, pc[:, 2], np.nan)
-    u = np.rint(pc[:, 0] / z * i.fx + i.cx)
-    v = np.rint(pc[:, 1] / z * i.fy + i.cy)
-    inside = (u >= 0) & (u < i.width) & (v >= 0) & (v < i.height)
-    seen = np.zeros(len(pts), bool)
-    seen[inside] = b.depth_m[v[inside].astype(int), u[inside].astype(int)] > 0
-    assert seen.mean() > 0.2
-    b_pts = b.points_C() @ b2world[:3, :3].T + b2world[:3, 3]
-    dist, _ = cKDTree(b_pts, balanced_tree=False, compact_nodes=False).query(pts[seen])
-    return float(np.median(dist))
-
-
-def test_kitchen_frames_agree(kitchen: Kitchen) -> None:
-    frames, _ = kitchen
-    first, last = frames[0], frames[-1]
-    assert covisible_nn_median(first, last, last.cam2world) < 0.03
-    # Control: the same test with frame 0's pose given to frame 49 fails clearly.
-    assert covisible_nn_median(first, last, first.cam2world) > 0.06
-
-
-def test_tum_frame_holes(shared_data: Path) -> None:
-    depth = read_depth_png(shared_data / "tum_frames" / "tum_fr1_depth_a.png", 5000, (480, 640))
-    assert depth.dtype == np.float32
-    assert np.mean(depth == 0) == pytest.approx(0.19, abs=0.01)
-    assert 0.3 < depth[depth > 0].min() and depth.max() < 10.0
