@@ -4,7 +4,9 @@
 :class:`Evo64pxFrame`; :class:`Evo60m` streams :class:`Evo60mReading`.  ``replay_evo64px`` /
 ``replay_evo60m`` turn a raw capture (bytes exactly as read from the port) into timestamped
 frames.  Failures raise :class:`TerarangerError` with a one-line reason.  The wire protocol
-is in :mod:`perception.teraranger_protocol`; this is the only module that imports pyserial.
+is in :mod:`perception.teraranger_commands` (commands, acks), :mod:`perception.teraranger_frames`
+(the frames as values) and :mod:`perception.teraranger_protocol` (the frames' bytes, parsers);
+this is the only module that imports pyserial.
 
 The single-beam Evo's replies to commands are not documented (Terabee's own driver sends
 the binary-mode command and reads no reply), so :meth:`Evo60m.start` awaits none.
