@@ -19,9 +19,10 @@ Modules:
 - the flight: ``supervisor`` (failsafes), ``runner`` (the sense → map → plan → act loop),
   ``flight_result`` (its summary), ``recording`` (the flight's dataset directory).
 
-Subpackages, each importing the runtime but not the other way round:
+Subpackages, which the runtime never imports:
 
-- ``sim``: the simulated PX4 quadrotor (MAVLink on UDP loopback) and its lock-step vehicle;
-- ``bench``: the benchmarks (``outcrop bench``);
-- ``cli``: the ``outcrop`` command line.
+- ``sim``: the simulated PX4 quadrotor (MAVLink on UDP loopback) and its lock-step vehicle,
+  beside the runtime (of it, only ``vehicle`` and ``ned``);
+- ``bench``: the benchmarks (``outcrop bench``), on the runtime and the simulator;
+- ``cli``: the ``outcrop`` command line, on all of them.
 """
