@@ -43,6 +43,7 @@ import numpy.typing as npt
 import octomap
 
 from outcrop.mapping import octree_stream as ots
+from outcrop.mapping import packed_keys as pk
 from outcrop.mapping import raycast as rc
 from outcrop.mapping import voxel_index as vi
 from outcrop.mapping.occupancy_types import (
@@ -100,7 +101,7 @@ class _TreeDump:
 class _Index:
     """Hash index of voxel log-odds (see ``mapping.voxel_index``)."""
 
-    keys: Int64Array = field(default_factory=lambda: np.full(4096, rc.EMPTY, dtype=np.int64))
+    keys: Int64Array = field(default_factory=lambda: np.full(4096, pk.EMPTY, dtype=np.int64))
     vals: npt.NDArray[np.float32] = field(default_factory=lambda: np.zeros(4096, np.float32))
     # the octree's value of voxels updated since the last sync; NaN: in sync
     tvals: npt.NDArray[np.float32] = field(
@@ -371,11 +372,11 @@ class OccupancyMap:
 
     def _region_from_keys(self, packed: Int64Array) -> ChangedRegion:
         cfg = self._config
-        keys = rc.unpack_keys(packed)
+        keys = pk.unpack_keys(packed)
         shift = cfg.change_block_voxels.bit_length() - 1
         if keys.shape[0]:
             kmin, kmax = keys.min(axis=0), keys.max(axis=0)
-            blocks = rc.unpack_keys(np.unique(rc.pack_keys(keys >> shift)))
+            blocks = pk.unpack_keys(np.unique(pk.pack_keys(keys >> shift)))
         else:
             kmin = kmax = np.zeros(3, dtype=np.int64)
             blocks = np.zeros((0, 3), dtype=np.int64)
@@ -395,7 +396,7 @@ class OccupancyMap:
             ends = pts
         allp = np.vstack([ends, origin[None, :]])
         keys = np.clip(np.floor(allp / cfg.resolution_m).astype(np.int64) + KEY_OFFSET,
-                       0, rc.KEY_LIMIT - 1)
+                       0, pk.KEY_LIMIT - 1)
         kmin, kmax = keys.min(axis=0), keys.max(axis=0)
         shift = cfg.change_block_voxels.bit_length() - 1
         bmin, bmax = kmin >> shift, kmax >> shift
@@ -453,7 +454,7 @@ class OccupancyMap:
         """
         self._ensure_index()
         packed = vi.index_voxel_keys(self._index.keys, self._index.vals, self._thr, True)
-        return rc.unpack_keys(np.sort(packed))
+        return pk.unpack_keys(np.sort(packed))
 
     def occupied_voxels(self) -> tuple[Float64Array, Float64Array]:
         """Occupied leaves of the octree.
@@ -472,7 +473,7 @@ class OccupancyMap:
     def _leaf_boxes(self, d: _TreeDump, sel: npt.NDArray[np.bool_]
                     ) -> tuple[Float64Array, Float64Array]:
         res = self._config.resolution_m
-        side = (np.int64(1) << (rc.TREE_DEPTH - d.depth[sel].astype(np.int64))).astype(np.float64)
+        side = (np.int64(1) << (pk.TREE_DEPTH - d.depth[sel].astype(np.int64))).astype(np.float64)
         centres = (d.corner[sel] - KEY_OFFSET).astype(np.float64) * res + (side * res / 2)[:, None]
         return centres, side * res
 
@@ -531,7 +532,7 @@ class OccupancyMap:
 
     def _node_centres(self, corners: Int64Array, depths: Int64Array) -> Float64Array:
         res = self._config.resolution_m
-        side = (np.int64(1) << (rc.TREE_DEPTH - depths)).astype(np.float64)
+        side = (np.int64(1) << (pk.TREE_DEPTH - depths)).astype(np.float64)
         return np.ascontiguousarray(
             (corners - KEY_OFFSET).astype(np.float64) * res + (side * res / 2)[:, None]
         )
@@ -557,12 +558,12 @@ class OccupancyMap:
         # keys whose voxel centre (k - 32768 + 0.5) * res lies in [c - h, c + h]
         kmin = np.ceil((centre - half_size_m) / res - 0.5).astype(np.int64) + KEY_OFFSET
         kmax = np.floor((centre + half_size_m) / res - 0.5).astype(np.int64) + KEY_OFFSET
-        kmin = np.clip(kmin, 0, rc.KEY_LIMIT - 1)
-        kmax = np.clip(kmax, -1, rc.KEY_LIMIT - 1)
+        kmin = np.clip(kmin, 0, pk.KEY_LIMIT - 1)
+        kmax = np.clip(kmax, -1, pk.KEY_LIMIT - 1)
         occ = self.occupied_keys()
         outside = np.any((occ < kmin) | (occ > kmax), axis=1)
         shift = self._config.change_block_voxels.bit_length() - 1
-        forgotten = rc.unpack_keys(np.unique(rc.pack_keys(occ[outside] >> shift)))
+        forgotten = pk.unpack_keys(np.unique(pk.pack_keys(occ[outside] >> shift)))
         self._sync()
         d = _dump(self._tree)
         n_before = int(np.count_nonzero(d.leaves))
@@ -590,7 +591,7 @@ class OccupancyMap:
         rep = self.crop(origin, keep)
         if rep.forgotten_occupied_blocks.shape[0]:
             blocks = np.vstack([region.blocks, rep.forgotten_occupied_blocks])
-            blocks = rc.unpack_keys(np.unique(rc.pack_keys(blocks)))
+            blocks = pk.unpack_keys(np.unique(pk.pack_keys(blocks)))
             region = replace(region, blocks=blocks)
         return True, region
 
@@ -669,11 +670,11 @@ class OccupancyMap:
         self._sync()
         self._ensure_index()
         keys = self._index.keys
-        slots = np.flatnonzero((keys != rc.EMPTY) & ((keys >> 48) == 0))
+        slots = np.flatnonzero((keys != pk.EMPTY) & ((keys >> 48) == 0))
         rng = np.random.default_rng(seed)
         if slots.size > sample:
             slots = rng.choice(slots, size=sample, replace=False)
-        centres = keys_to_coords(rc.unpack_keys(keys[slots]), self._config.resolution_m)
+        centres = keys_to_coords(pk.unpack_keys(keys[slots]), self._config.resolution_m)
         bad = 0
         for c, v in zip(centres, self._index.vals[slots].tolist(), strict=True):
             try:
@@ -695,8 +696,8 @@ def occupied_iou(map_a: OccupancyMap, map_b: OccupancyMap) -> float:
         raise ValueError(
             f"resolutions differ: {map_a.resolution_m} m vs {map_b.resolution_m} m"
         )
-    a = rc.pack_keys(map_a.occupied_keys())
-    b = rc.pack_keys(map_b.occupied_keys())
+    a = pk.pack_keys(map_a.occupied_keys())
+    b = pk.pack_keys(map_b.occupied_keys())
     union = np.union1d(a, b).size
     if union == 0:
         return 1.0

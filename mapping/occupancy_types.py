@@ -15,12 +15,12 @@ from enum import IntEnum
 import numpy as np
 import numpy.typing as npt
 
-from outcrop.mapping import raycast as rc
+from outcrop.mapping import packed_keys as pk
 
 Float64Array = npt.NDArray[np.float64]
 Int64Array = npt.NDArray[np.int64]
 
-KEY_OFFSET = rc.KEY_OFFSET
+KEY_OFFSET = pk.KEY_OFFSET
 
 
 class Occupancy(IntEnum):
@@ -283,7 +283,7 @@ def coords_to_keys(points_W: npt.ArrayLike, resolution_m: float) -> Int64Array:
     """
     p = check_points(points_W).astype(np.float32).astype(np.float64)
     keys = np.floor(p * (1.0 / resolution_m)).astype(np.int64) + KEY_OFFSET
-    if keys.size and (keys.min() < 0 or keys.max() >= rc.KEY_LIMIT):
+    if keys.size and (keys.min() < 0 or keys.max() >= pk.KEY_LIMIT):
         raise ValueError(
             f"points outside the key range of ±{KEY_OFFSET * resolution_m:g} m at "
             f"resolution {resolution_m} m"

@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from outcrop.mapping.raycast import TREE_DEPTH, Float32Array, Int64Array
+from outcrop.mapping.packed_keys import TREE_DEPTH, Float32Array, Int64Array
 
 
 @njit(cache=True)

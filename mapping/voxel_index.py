@@ -1,7 +1,7 @@
 """Numba hash index of voxel log-odds that mirrors an OctoMap tree (no octomap import).
 
 Open addressing (linear probing, Fibonacci hashing) from packed keys (see
-``mapping.raycast``) to float32 log-odds. A voxel has its own entry once updated; a pruned
+``mapping.packed_keys``) to float32 log-odds. A voxel has its own entry once updated; a pruned
 OctoMap leaf (after a load or a rebuild) is one entry at its level, and a voxel's own
 entry overrides the pruned node that holds it. Updates use OctoMap's ``updateNode``
 arithmetic, so the index and the tree hold the same values bit for bit.
@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from outcrop.mapping.raycast import (
+from outcrop.mapping.packed_keys import (
     EMPTY,
     KEY_LIMIT,
     KEY_OFFSET,

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from outcrop.flight.bench.fusion_timing import backproject, room_sequence
-from outcrop.mapping import raycast as rc
+from outcrop.mapping import packed_keys as pk
 from outcrop.mapping.occupancy import (
     MapFileError,
     MappingConfig,
@@ -312,7 +312,7 @@ def test_keep_region_bounds_the_map() -> None:
         rep = m.insert_points(origin + d * 2.5, origin)
         assert rep.cropped
         # blocks of occupied voxels the crop forgot are reported as changed
-        gone = before[~np.isin(rc.pack_keys(before), rc.pack_keys(m.occupied_keys()))]
+        gone = before[~np.isin(pk.pack_keys(before), pk.pack_keys(m.occupied_keys()))]
         gone_blocks = {tuple(b) for b in (gone // cfg.change_block_voxels).tolist()}
         assert gone_blocks <= {tuple(b) for b in rep.changed.blocks.tolist()}
         lo, hi = m.bounds_W()  # voxels whose centre is in the cube: half a voxel more
