@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from outcrop.flight.bench.fusion_timing import backproject, room_sequence
+from outcrop.flight.bench.fusion_frames import backproject, room_sequence
 from outcrop.mapping import packed_keys as pk
 from outcrop.mapping.occupancy import (
     MapFileError,
