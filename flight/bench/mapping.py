@@ -52,7 +52,6 @@ from outcrop.flight.bench.mapping_cases import (
     VGA_SENSOR,
     Flyby,
     RenderedFlyby,
-    SurfaceAccuracy,
     _accuracy_of_flyby,
     bench_noise,
     bench_sensors,
@@ -60,9 +59,6 @@ from outcrop.flight.bench.mapping_cases import (
     flyby_poses,
     render_flyby,
     replay_kitchen,
-    surface_accuracy,
-    thin_points,
-    voxel_tolerance_m,
 )
 from outcrop.flight.bench.mapping_report import (
     evaluate_targets,
@@ -70,6 +66,12 @@ from outcrop.flight.bench.mapping_report import (
     format_report,
     format_targets_table,
     format_timing_table,
+)
+from outcrop.flight.bench.surface_accuracy import (
+    SurfaceAccuracy,
+    surface_accuracy,
+    thin_points,
+    voxel_tolerance_m,
 )
 from outcrop.mapping.occupancy import MappingConfig
 from outcrop.perception.filters import DepthFilterConfig
