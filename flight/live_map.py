@@ -16,7 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
-from outcrop.mapping.occupancy import MappingConfig, Occupancy, OccupancyMap
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import MappingConfig, Occupancy
 from outcrop.mapping.unseen_pad import grow_into_unseen
 from outcrop.perception.filters import DepthFilterConfig, filter_depth
 from outcrop.perception.frame import DepthFrame, SensorModel

@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.mapping.occupancy import Occupancy, OccupancyMap
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import Occupancy
 from outcrop.planning.box_geometry import BoxGeometry
 
 __all__ = ["LookConfig", "Nod", "VerticalLook"]

@@ -21,7 +21,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from outcrop.mapping.boxes import BlockBoxes, ijk_to_boxes
-from outcrop.mapping.occupancy import KEY_OFFSET, ChangedRegion, Occupancy, OccupancyMap
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import KEY_OFFSET, ChangedRegion, Occupancy
 
 UNKNOWN_POLICIES = ("free", "obstacle-in-range")
 

@@ -57,25 +57,11 @@ from outcrop.mapping.occupancy_types import (
     Occupancy,
     check_points,
     check_vector,
-    coords_to_keys,
     is_number,
     keys_to_coords,
 )
 
-__all__ = [
-    "KEY_OFFSET",
-    "ChangedRegion",
-    "CropReport",
-    "InsertionReport",
-    "MapFileError",
-    "MapStats",
-    "MappingConfig",
-    "Occupancy",
-    "OccupancyMap",
-    "coords_to_keys",
-    "keys_to_coords",
-    "occupied_iou",
-]
+__all__ = ["OccupancyMap", "occupied_iou"]
 
 Float64Array = npt.NDArray[np.float64]
 Int64Array = npt.NDArray[np.int64]

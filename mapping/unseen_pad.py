@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from outcrop.mapping.occupancy import Occupancy, OccupancyMap
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import Occupancy
 
 __all__ = ["grow_into_unseen"]
 

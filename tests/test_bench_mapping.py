@@ -24,7 +24,8 @@ from outcrop.flight.bench.mapping import (
     thin_points,
     voxel_tolerance_m,
 )
-from outcrop.mapping.occupancy import MappingConfig, OccupancyMap, keys_to_coords
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import MappingConfig, keys_to_coords
 from outcrop.perception.frame import sensor_model
 from outcrop.perception.synthetic import NoiseConfig, SyntheticDepthCamera
 from outcrop.planning.scene import scene_from_dict

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
-from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import MappingConfig
 
 
 def wall(x=3.0, z0=-1.0, z1=2.0, y0=-2.0, y1=2.0, n=120):

@@ -11,14 +11,13 @@ import pytest
 
 from outcrop.flight.bench.fusion_frames import backproject, room_sequence
 from outcrop.mapping import packed_keys as pk
-from outcrop.mapping.occupancy import (
+from outcrop.mapping.occupancy import OccupancyMap, occupied_iou
+from outcrop.mapping.occupancy_types import (
     MapFileError,
     MappingConfig,
     Occupancy,
-    OccupancyMap,
     coords_to_keys,
     keys_to_coords,
-    occupied_iou,
 )
 
 RES = 0.1

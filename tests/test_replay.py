@@ -92,7 +92,8 @@ def test_the_kitchen_surfaces_stay_thin_when_fused_from_many_frames(shared_data)
     (median 5, p90 8 measured) and fails this test."""
     from dataclasses import replace
 
-    from outcrop.mapping.occupancy import MappingConfig, Occupancy, OccupancyMap, coords_to_keys
+    from outcrop.mapping.occupancy import OccupancyMap
+    from outcrop.mapping.occupancy_types import MappingConfig, Occupancy, coords_to_keys
     from outcrop.perception.dataset import DepthDataset
     from outcrop.perception.filters import DepthFilterConfig, filter_depth
 

@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import MappingConfig
 from outcrop.mapping.unseen_pad import grow_into_unseen
 
 LO, HI = np.array([0.0, -10.0, 0.0]), np.array([20.0, 10.0, 8.0])

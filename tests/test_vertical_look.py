@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from outcrop.flight.vertical_look import LookConfig, Nod, VerticalLook
-from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import MappingConfig
 from outcrop.planning.box_geometry import BoxGeometry
 
 LO, HI = np.array([0.0, -10.0, 0.0]), np.array([20.0, 10.0, 8.0])

@@ -73,7 +73,7 @@ from outcrop.flight.bench.surface_accuracy import (
     thin_points,
     voxel_tolerance_m,
 )
-from outcrop.mapping.occupancy import MappingConfig
+from outcrop.mapping.occupancy_types import MappingConfig
 from outcrop.perception.filters import DepthFilterConfig
 from outcrop.perception.frame import SensorModel
 from outcrop.perception.synthetic import SyntheticDepthCamera

@@ -26,7 +26,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from outcrop.flight.bench.surface_accuracy import surface_accuracy, thin_points, voxel_tolerance_m
 from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
-from outcrop.mapping.occupancy import MappingConfig, OccupancyMap, keys_to_coords
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import MappingConfig, keys_to_coords
 from outcrop.perception.dataset import DepthDataset
 from outcrop.perception.filters import DepthFilterConfig, filter_depth
 from outcrop.perception.frame import SENSORS, DepthFrame, Intrinsics, SensorModel

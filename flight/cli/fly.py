@@ -84,7 +84,8 @@ def run_fly(args: argparse.Namespace) -> int:
     hi = boxes.hi_W if boxes is not None else np.zeros((0, 3))
     occupancy = getattr(setup.navigator, "occupancy", None)
     if occupancy is None:  # the reactive mode keeps no map: an empty one is recorded
-        from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
+        from outcrop.mapping.occupancy import OccupancyMap
+        from outcrop.mapping.occupancy_types import MappingConfig
 
         occupancy = OccupancyMap(MappingConfig())
     legs = result.legs_W if len(result.legs_W) else setup.mission.waypoints_W

@@ -101,7 +101,8 @@ def run_plan(args: argparse.Namespace) -> int:
 def _map_scene(args: argparse.Namespace) -> tuple[Scene, dict]:
     """The scene of ``outcrop plan --map``; SceneError (INVALID_SCENE) for bad input."""
     from outcrop.mapping.extract import ExtractionConfig
-    from outcrop.mapping.occupancy import MapFileError, OccupancyMap
+    from outcrop.mapping.occupancy import OccupancyMap
+    from outcrop.mapping.occupancy_types import MapFileError
     from outcrop.planning.map_scene import scene_from_map
 
     if not (args.start and args.goal):

@@ -21,7 +21,8 @@ from tqdm import tqdm
 
 from outcrop.flight.cli.options import write_json
 from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
-from outcrop.mapping.occupancy import MappingConfig, OccupancyMap
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_types import MappingConfig
 from outcrop.perception.dataset import DepthDataset
 from outcrop.perception.dataset_format import DatasetError
 from outcrop.perception.filters import DepthFilterConfig, filter_depth
