@@ -1,5 +1,7 @@
 """Probabilistic 3-D occupancy map: OctoMap (Hornung et al., Autonomous Robots 2013) with a
-fast insertion path. The only module of the project that imports ``octomap``.
+fast insertion path. With ``mapping.occupancy_tree`` (the tree's operations) and
+``mapping.occupancy_files`` (its files), the only modules of the project that import
+``octomap``.
 
 Frames and units: every metric array is in the map (world ENU) frame, in metres. Voxel
 *keys* are OctoMap's integer addresses, ``key = floor(x / resolution_m) + 32768`` per axis;
@@ -23,42 +25,34 @@ How the fast path works (``OccupancyMap.insert_points``)
    ``sync_octree_every_scan``. The index then takes the value OctoMap computed, so tree
    and index agree bit for bit (tested). The tree is what is saved, loaded and shown in
    octovis.
-
-Tree-level views (``occupied_voxels``, ``stats``, ``crop``, ``prune``) parse the tree's
-own ``.ot`` node stream with numba instead of walking it from Python.
 """
 
 from __future__ import annotations
 
-import gc
 import math
 import os
-from collections.abc import Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 import octomap
 
-from outcrop.mapping import octree_stream as ots
+from outcrop.mapping import occupancy_regions as regions
+from outcrop.mapping import occupancy_tree as ot
 from outcrop.mapping import packed_keys as pk
 from outcrop.mapping import raycast as rc
-from outcrop.mapping import voxel_index as vi
+from outcrop.mapping.occupancy_files import read_tree, write_tree
+from outcrop.mapping.occupancy_index import Index, TreeDump
 from outcrop.mapping.occupancy_types import (
     KEY_OFFSET,
     ChangedRegion,
     CropReport,
     InsertionReport,
-    MapFileError,
     MappingConfig,
     MapStats,
-    Occupancy,
     check_points,
     check_vector,
     is_number,
-    keys_to_coords,
 )
 
 __all__ = ["OccupancyMap", "occupied_iou"]
@@ -66,75 +60,6 @@ __all__ = ["OccupancyMap", "occupied_iou"]
 Float64Array = npt.NDArray[np.float64]
 Int64Array = npt.NDArray[np.int64]
 StateArray = npt.NDArray[np.int8]
-
-
-@dataclass(frozen=True, eq=False)
-class _TreeDump:
-    """The tree's nodes in ``.ot`` stream order (pre-order)."""
-
-    values: npt.NDArray[np.float32]
-    masks: npt.NDArray[np.uint8]
-    depth: npt.NDArray[np.int8]
-    corner: Int64Array
-    end: Int64Array
-
-    @property
-    def leaves(self) -> npt.NDArray[np.bool_]:
-        return self.masks == 0
-
-
-@dataclass
-class _Index:
-    """Hash index of voxel log-odds (see ``mapping.voxel_index``)."""
-
-    keys: Int64Array = field(default_factory=lambda: np.full(4096, pk.EMPTY, dtype=np.int64))
-    vals: npt.NDArray[np.float32] = field(default_factory=lambda: np.zeros(4096, np.float32))
-    # the octree's value of voxels updated since the last sync; NaN: in sync
-    tvals: npt.NDArray[np.float32] = field(
-        default_factory=lambda: np.full(4096, np.nan, np.float32))
-    count: int = 0
-    level_mask: int = 0
-    n_dirty: int = 0
-
-    @property
-    def nbytes(self) -> int:
-        return int(self.keys.nbytes + self.vals.nbytes + self.tvals.nbytes)
-
-
-@contextmanager
-def _gc_paused() -> Iterator[None]:
-    """Pause Python's cyclic garbage collector (if enabled) for a short block."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
-
-
-def _configure_tree(tree: octomap.OcTree, config: MappingConfig) -> None:
-    tree.setProbHit(config.prob_hit)
-    tree.setProbMiss(config.prob_miss)
-    tree.setClampingThresMin(config.clamping_min)
-    tree.setClampingThresMax(config.clamping_max)
-    tree.setOccupancyThres(config.occupancy_threshold)
-
-
-def _dump(tree: octomap.OcTree) -> _TreeDump:
-    raw = tree.write()
-    if not isinstance(raw, bytes):
-        raise MapFileError("octomap could not serialise the tree")
-    start = raw.find(b"\ndata\n")
-    if start < 0:
-        raise MapFileError("unexpected .ot stream from octomap: no 'data' line")
-    start += len(b"\ndata\n")
-    n = (len(raw) - start) // 5
-    rec = np.frombuffer(raw, dtype=np.dtype([("v", "<f4"), ("c", "u1")]), count=n, offset=start)
-    values = np.ascontiguousarray(rec["v"])
-    masks = np.ascontiguousarray(rec["c"])
-    depth, corner, end = ots.parse_tree(masks)
-    return _TreeDump(values=values, masks=masks, depth=depth, corner=corner, end=end)
 
 
 # ------------------------------------------------------------------ the map
@@ -159,9 +84,9 @@ class OccupancyMap:
             raise ValueError(f"config must be a MappingConfig, got {type(config).__name__}")
         self._config = config
         self._tree = octomap.OcTree(config.resolution_m)
-        _configure_tree(self._tree, config)
+        ot.configure_tree(self._tree, config)
         self._read_params()
-        self._index = _Index()
+        self._index = Index()
         self._index_valid = True
         self._pending_changes: list[Int64Array] = []
         self._crop_centre_W: Float64Array | None = None
@@ -170,13 +95,7 @@ class OccupancyMap:
         self._table_buf = np.empty(1 << 16, dtype=np.int64)
 
     def _read_params(self) -> None:
-        # OctoMap's own float32 log-odds values, so that the index mirrors it bit for bit
-        t = self._tree
-        self._hit = float(t.getProbHitLog())
-        self._miss = float(t.getProbMissLog())
-        self._cmin = float(t.getClampingThresMinLog())
-        self._cmax = float(t.getClampingThresMaxLog())
-        self._thr = float(t.getOccupancyThresLog())
+        self._hit, self._miss, self._cmin, self._cmax, self._thr = ot.log_odds(self._tree)
 
     # -------------------------------------------------------------- properties
 
@@ -230,19 +149,15 @@ class OccupancyMap:
         self._check_origin(origin)
         self._ensure_index()
         occ, free, n_rays, n_ignored = self._scan(pts, origin)
-        ix = self._index
-        (ix.keys, ix.vals, ix.tvals, ix.count, changed, n_hits, n_misses, n_skipped,
-         n_new_dirty) = vi.apply_scan(
-            ix.keys, ix.vals, ix.tvals, ix.count, ix.level_mask, occ, free,
-            self._hit, self._miss, self._cmin, self._cmax, self._thr,
+        changed, n_hits, n_misses, n_skipped = self._index.apply_scan(
+            occ, free, self._hit, self._miss, self._cmin, self._cmax, self._thr
         )
-        ix.n_dirty += int(n_new_dirty)
         if self._config.sync_octree_every_scan:
             self._sync()
         if self._pending_changes:
             changed = np.concatenate([changed, *self._pending_changes])
             self._pending_changes.clear()
-        region = self._region_from_keys(changed)
+        region = regions.region_from_keys(changed, self._config)
         cropped, region = self._maybe_crop(origin, region)
         return InsertionReport(
             n_points=int(pts.shape[0]), n_ignored=int(n_ignored), n_rays=int(n_rays),
@@ -273,31 +188,19 @@ class OccupancyMap:
     def _sync(self) -> None:
         """Bring the octree up to date with the index (a no-op when nothing is pending).
 
-        Each out-of-sync voxel gets one ``updateNodes`` log-odds delta, batched per delta
-        value: ``updateNodes`` loops over rows in Cython, one C++ ``updateNode`` each, and a
-        list of lists is its fastest input (~0.31 us per voxel including ``tolist``, against
-        ~0.41 for NumPy rows and ~0.55 for one ``updateNode`` call per voxel, measured).
-        ``tolist`` creates one list per voxel, which triggers full cyclic-GC passes (30-40 ms
-        spikes, measured), so the collector is paused meanwhile. Inner nodes are lazy
-        (``prune`` / ``save`` update them).
+        Each out-of-sync voxel gets one log-odds delta (``occupancy_tree.write_deltas``).
+        Inner nodes are lazy (``prune`` / ``save`` update them).
         """
-        ix = self._index
-        if ix.n_dirty == 0:
+        if self._index.n_dirty == 0:
             return
-        centres, deltas, flipped = vi.sync_plan(
-            ix.keys, ix.vals, ix.tvals, self._config.resolution_m,
-            self._cmin, self._cmax, self._thr,
+        centres, deltas, flipped = self._index.sync_plan(
+            self._config.resolution_m, self._cmin, self._cmax, self._thr
         )
-        ix.n_dirty = 0
         if flipped.size:
             self._pending_changes.append(flipped)
         if deltas.size == 0:
             return
-        order = np.argsort(deltas, kind="stable")
-        cuts = np.flatnonzero(np.diff(deltas[order])) + 1
-        with _gc_paused():
-            for group in np.split(order, cuts):
-                self._tree.updateNodes(centres[group].tolist(), float(deltas[group[0]]), True)
+        ot.write_deltas(self._tree, centres, deltas)
 
     def insert_points_plain(
         self,
@@ -322,26 +225,12 @@ class OccupancyMap:
         self._check_origin(origin)
         self._sync()
         n_points = int(pts.shape[0])
-        if dedup_endpoints:
-            pkeys = np.empty(pts.shape[0], dtype=np.int64)
-            n_runs, n_ignored = rc.endpoint_keys(
-                pts, origin, self._config.resolution_m, self._max_range(), pkeys
-            )
-            first = rc.first_of_each_key(pkeys, pkeys.size, n_runs, self._table_buf)
-            pts = np.ascontiguousarray(pts[first])
-        else:
-            finite = np.all(np.isfinite(pts), axis=1)
-            n_ignored = int(pts.shape[0] - np.count_nonzero(finite))
-            if n_ignored:
-                pts = np.ascontiguousarray(pts[finite])
-        self._tree.insertPointCloud(
-            pts, origin, maxrange=self._max_range(), lazy_eval=bool(lazy_eval),
-            discretize=bool(discretize),
+        pts, n_ignored = ot.insert_point_cloud(
+            self._tree, pts, origin, self._config.resolution_m, self._max_range(),
+            self._table_buf, lazy_eval, discretize, dedup_endpoints,
         )
-        if lazy_eval:
-            self._tree.updateInnerOccupancy()
         self._index_valid = False
-        region = self._conservative_region(pts, origin)
+        region = regions.conservative_region(pts, origin, self._config, self._max_range())
         cropped, region = self._maybe_crop(origin, region)
         return InsertionReport(
             n_points=n_points, n_ignored=int(n_ignored), n_rays=int(pts.shape[0]),
@@ -354,58 +243,15 @@ class OccupancyMap:
         if np.any(np.abs(origin) >= limit):
             raise ValueError(f"origin_W {origin} is outside the map's ±{limit:g} m key range")
 
-    # -------------------------------------------------------------- change reports
-
-    def _region_from_keys(self, packed: Int64Array) -> ChangedRegion:
-        cfg = self._config
-        keys = pk.unpack_keys(packed)
-        shift = cfg.change_block_voxels.bit_length() - 1
-        if keys.shape[0]:
-            kmin, kmax = keys.min(axis=0), keys.max(axis=0)
-            blocks = pk.unpack_keys(np.unique(pk.pack_keys(keys >> shift)))
-        else:
-            kmin = kmax = np.zeros(3, dtype=np.int64)
-            blocks = np.zeros((0, 3), dtype=np.int64)
-        return ChangedRegion(keys=keys, key_min=kmin, key_max=kmax, blocks=blocks,
-                             block_voxels=cfg.change_block_voxels,
-                             resolution_m=cfg.resolution_m, exact=True)
-
-    def _conservative_region(self, pts: Float64Array, origin: Float64Array) -> ChangedRegion:
-        cfg = self._config
-        d = pts - origin
-        r = np.linalg.norm(d, axis=1)
-        max_range = self._max_range()
-        if max_range > 0:
-            scale = np.minimum(1.0, max_range / np.maximum(r, 1e-12))
-            ends = origin + d * scale[:, None]
-        else:
-            ends = pts
-        allp = np.vstack([ends, origin[None, :]])
-        keys = np.clip(np.floor(allp / cfg.resolution_m).astype(np.int64) + KEY_OFFSET,
-                       0, pk.KEY_LIMIT - 1)
-        kmin, kmax = keys.min(axis=0), keys.max(axis=0)
-        shift = cfg.change_block_voxels.bit_length() - 1
-        bmin, bmax = kmin >> shift, kmax >> shift
-        axes = [np.arange(a, b + 1) for a, b in zip(bmin, bmax, strict=True)]
-        grid = np.meshgrid(*axes, indexing="ij")
-        blocks = np.stack([g.ravel() for g in grid], axis=1).astype(np.int64)
-        return ChangedRegion(keys=np.zeros((0, 3), dtype=np.int64), key_min=kmin, key_max=kmax,
-                             blocks=blocks, block_voxels=cfg.change_block_voxels,
-                             resolution_m=cfg.resolution_m, exact=False)
-
     # -------------------------------------------------------------- index
 
     def _ensure_index(self) -> None:
         if not self._index_valid:
-            self._rebuild_index(_dump(self._tree))
+            self._rebuild_index(ot.dump(self._tree))
 
-    def _rebuild_index(self, dump: _TreeDump) -> None:
+    def _rebuild_index(self, dump: TreeDump) -> None:
         """Index of the octree's leaves (the octree must be in sync: see ``_sync``)."""
-        keys, vals, tvals, count, level_mask = vi.build_index(
-            dump.depth, dump.corner, dump.masks, dump.values
-        )
-        self._index = _Index(keys=keys, vals=vals, tvals=tvals, count=int(count),
-                             level_mask=int(level_mask))
+        self._index = Index.of_tree(dump)
         self._index_valid = True
 
     # -------------------------------------------------------------- queries
@@ -424,11 +270,7 @@ class OccupancyMap:
         """
         pts = check_points(points_W)
         self._ensure_index()
-        ix = self._index
-        return vi.query_index(
-            ix.keys, ix.vals, ix.level_mask, pts, self._config.resolution_m, self._thr,
-            int(Occupancy.FREE), int(Occupancy.OCCUPIED), int(Occupancy.UNKNOWN),
-        )
+        return self._index.query(pts, self._config.resolution_m, self._thr)
 
     def occupied_keys(self) -> Int64Array:
         """Keys of every occupied voxel, pruned leaves expanded to voxels.
@@ -439,8 +281,7 @@ class OccupancyMap:
         (x, y, z).
         """
         self._ensure_index()
-        packed = vi.index_voxel_keys(self._index.keys, self._index.vals, self._thr, True)
-        return pk.unpack_keys(np.sort(packed))
+        return self._index.occupied_keys(self._thr)
 
     def occupied_voxels(self) -> tuple[Float64Array, Float64Array]:
         """Occupied leaves of the octree.
@@ -452,16 +293,7 @@ class OccupancyMap:
             value merged) is one entry of edge ``resolution_m * 2**k``.
         """
         self._sync()
-        d = _dump(self._tree)
-        sel = d.leaves & (d.values >= np.float32(self._thr))
-        return self._leaf_boxes(d, sel)
-
-    def _leaf_boxes(self, d: _TreeDump, sel: npt.NDArray[np.bool_]
-                    ) -> tuple[Float64Array, Float64Array]:
-        res = self._config.resolution_m
-        side = (np.int64(1) << (pk.TREE_DEPTH - d.depth[sel].astype(np.int64))).astype(np.float64)
-        centres = (d.corner[sel] - KEY_OFFSET).astype(np.float64) * res + (side * res / 2)[:, None]
-        return centres, side * res
+        return ot.occupied_leaves(self._tree, self._config.resolution_m, self._thr)
 
     def bounds_W(self) -> tuple[Float64Array, Float64Array]:
         """Bounding box of every known (free or occupied) leaf: (min (3,), max (3,)) [m].
@@ -469,20 +301,14 @@ class OccupancyMap:
         Raises ``ValueError`` on an empty map.
         """
         self._sync()
-        if self._tree.size() == 0:
-            raise ValueError("the map is empty: no bounds")
-        return (np.asarray(self._tree.getMetricMin(), dtype=np.float64),
-                np.asarray(self._tree.getMetricMax(), dtype=np.float64))
+        return ot.bounds(self._tree)
 
     def stats(self) -> MapStats:
         """Node, leaf and memory counts (parses the tree: O(map size))."""
         self._sync()
-        d = _dump(self._tree)
-        leaves = d.leaves
-        n_occ = int(np.count_nonzero(leaves & (d.values >= np.float32(self._thr))))
-        n_leaves = int(np.count_nonzero(leaves))
+        n_nodes, n_leaves, n_occ = ot.leaf_counts(self._tree, self._thr)
         return MapStats(
-            n_nodes=int(d.masks.size), n_leaves=n_leaves, n_occupied_leaves=n_occ,
+            n_nodes=n_nodes, n_leaves=n_leaves, n_occupied_leaves=n_occ,
             n_free_leaves=n_leaves - n_occ, octree_bytes=int(self._tree.memoryUsage()),
             index_bytes=self._index.nbytes, index_entries=self._index.count,
             scratch_bytes=int(self._key_buf.nbytes + self._table_buf.nbytes),
@@ -501,27 +327,9 @@ class OccupancyMap:
         int, number of inner nodes turned into leaves.
         """
         self._sync()
-        d = _dump(self._tree)
-        corners, depths = ots.prune_plan(d.depth, d.corner, d.end, d.masks, d.values)
-        n = 0
-        centres = self._node_centres(corners, depths)
-        for c, depth in zip(centres, depths.tolist(), strict=True):
-            node = self._tree.search(c, depth)
-            try:
-                node.hasChildren()  # raises on a null node (never expected)
-            except octomap.NullPointerException:
-                continue
-            if self._tree.pruneNode(node):
-                n += 1
-        self._rebuild_index(_dump(self._tree))
+        n = ot.prune_tree(self._tree, self._config.resolution_m)
+        self._rebuild_index(ot.dump(self._tree))
         return n
-
-    def _node_centres(self, corners: Int64Array, depths: Int64Array) -> Float64Array:
-        res = self._config.resolution_m
-        side = (np.int64(1) << (pk.TREE_DEPTH - depths)).astype(np.float64)
-        return np.ascontiguousarray(
-            (corners - KEY_OFFSET).astype(np.float64) * res + (side * res / 2)[:, None]
-        )
 
     def crop(self, centre_W: npt.ArrayLike, half_size_m: float) -> CropReport:
         """Forget every voxel whose centre lies outside an axis-aligned cube.
@@ -541,28 +349,14 @@ class OccupancyMap:
         if not is_number(half_size_m) or not math.isfinite(half_size_m) or half_size_m <= 0:
             raise ValueError(f"half_size_m must be a finite number > 0, got {half_size_m!r}")
         res = self._config.resolution_m
-        # keys whose voxel centre (k - 32768 + 0.5) * res lies in [c - h, c + h]
-        kmin = np.ceil((centre - half_size_m) / res - 0.5).astype(np.int64) + KEY_OFFSET
-        kmax = np.floor((centre + half_size_m) / res - 0.5).astype(np.int64) + KEY_OFFSET
-        kmin = np.clip(kmin, 0, pk.KEY_LIMIT - 1)
-        kmax = np.clip(kmax, -1, pk.KEY_LIMIT - 1)
-        occ = self.occupied_keys()
-        outside = np.any((occ < kmin) | (occ > kmax), axis=1)
-        shift = self._config.change_block_voxels.bit_length() - 1
-        forgotten = pk.unpack_keys(np.unique(pk.pack_keys(occ[outside] >> shift)))
+        kmin, kmax = regions.crop_key_box(centre, half_size_m, res)
+        forgotten = regions.blocks_outside(self.occupied_keys(), kmin, kmax,
+                                           self._config.change_block_voxels)
         self._sync()
-        d = _dump(self._tree)
-        n_before = int(np.count_nonzero(d.leaves))
-        corners, depths = ots.crop_plan(d.depth, d.corner, d.end, d.masks, kmin, kmax)
-        if depths.size and np.any(depths == 0):
-            self._tree.clear()
-        else:
-            centres = self._node_centres(corners, depths)
-            for c, depth in zip(centres, depths.tolist(), strict=True):
-                self._tree.deleteNode(c, depth)
+        n_deleted, n_before = ot.crop_tree(self._tree, res, kmin, kmax)
         self._crop_centre_W = centre
         self.prune()
-        return CropReport(n_deleted_nodes=int(depths.size), n_leaves_before=n_before,
+        return CropReport(n_deleted_nodes=n_deleted, n_leaves_before=n_before,
                           n_leaves_after=self.n_leaves, forgotten_occupied_blocks=forgotten)
 
     def _maybe_crop(self, origin: Float64Array, region: ChangedRegion
@@ -575,11 +369,7 @@ class OccupancyMap:
         if last is not None and np.linalg.norm(origin - last) < self._config.recrop_distance_m:
             return False, region
         rep = self.crop(origin, keep)
-        if rep.forgotten_occupied_blocks.shape[0]:
-            blocks = np.vstack([region.blocks, rep.forgotten_occupied_blocks])
-            blocks = pk.unpack_keys(np.unique(pk.pack_keys(blocks)))
-            region = replace(region, blocks=blocks)
-        return True, region
+        return True, regions.with_blocks(region, rep.forgotten_occupied_blocks)
 
     # -------------------------------------------------------------- files
 
@@ -595,15 +385,7 @@ class OccupancyMap:
         if suffix not in (".bt", ".ot"):
             raise ValueError(f"map files end in .bt or .ot, got {str(p)!r}")
         self._sync()
-        self._tree.updateInnerOccupancy()
-        if suffix == ".ot":
-            ok = self._tree.write(os.fsencode(p))
-        else:
-            copy = octomap.OcTree.read(self._tree.write())
-            _configure_tree(copy, self._config)
-            ok = copy.writeBinary(os.fsencode(p))
-        if not ok:
-            raise MapFileError(f"octomap could not write {str(p)!r}")
+        write_tree(self._tree, self._config, p, suffix)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], config: MappingConfig | None = None
@@ -618,35 +400,12 @@ class OccupancyMap:
             resolution. A config whose resolution differs from the file's is refused.
             A ``.bt`` file has no log-odds: its voxels are set to the clamping bounds.
         """
-        p = Path(path)
-        if not p.is_file():
-            raise FileNotFoundError(f"no map file {str(p)!r}")
-        suffix = p.suffix.lower()
-        if suffix == ".bt":
-            tree = octomap.OcTree(0.1)
-            if config is not None:
-                _configure_tree(tree, config)
-            if not tree.readBinary(os.fsencode(p)):
-                raise MapFileError(f"{str(p)!r} is not a readable OctoMap binary (.bt) file")
-        elif suffix == ".ot":
-            raw = p.read_bytes()
-            if not raw.startswith(b"# Octomap OcTree file") or b"\nid OcTree\n" not in raw[:4096]:
-                raise MapFileError(f"{str(p)!r} is not an OctoMap OcTree (.ot) file")
-            tree = octomap.OcTree.read(raw)
-        else:
-            raise ValueError(f"map files end in .bt or .ot, got {str(p)!r}")
-        res = float(tree.getResolution())
-        if config is None:
-            config = MappingConfig(resolution_m=res)
-        elif not math.isclose(config.resolution_m, res, rel_tol=1e-9):
-            raise ValueError(
-                f"{str(p)!r} has resolution {res} m, the config asks for {config.resolution_m} m"
-            )
+        tree, config = read_tree(path, config)
         m = cls(config)
         m._tree = tree
-        _configure_tree(tree, config)
+        ot.configure_tree(tree, config)
         m._read_params()
-        m._rebuild_index(_dump(tree))
+        m._rebuild_index(ot.dump(tree))
         return m
 
     # -------------------------------------------------------------- checks
@@ -655,22 +414,8 @@ class OccupancyMap:
         """Number of sampled index entries whose log-odds differ from the tree's leaf."""
         self._sync()
         self._ensure_index()
-        keys = self._index.keys
-        slots = np.flatnonzero((keys != pk.EMPTY) & ((keys >> 48) == 0))
-        rng = np.random.default_rng(seed)
-        if slots.size > sample:
-            slots = rng.choice(slots, size=sample, replace=False)
-        centres = keys_to_coords(pk.unpack_keys(keys[slots]), self._config.resolution_m)
-        bad = 0
-        for c, v in zip(centres, self._index.vals[slots].tolist(), strict=True):
-            try:
-                tv = self._tree.search(c).getLogOdds()
-            except octomap.NullPointerException:
-                bad += 1
-                continue
-            if np.float32(tv) != np.float32(v):
-                bad += 1
-        return bad
+        return ot.index_mismatches(self._tree, self._index.keys, self._index.vals,
+                                   self._config.resolution_m, sample, seed)
 
 
 def occupied_iou(map_a: OccupancyMap, map_b: OccupancyMap) -> float:
