@@ -39,7 +39,6 @@ import octomap
 
 from outcrop.mapping import occupancy_regions as regions
 from outcrop.mapping import occupancy_tree as ot
-from outcrop.mapping import packed_keys as pk
 from outcrop.mapping import raycast as rc
 from outcrop.mapping.occupancy_files import read_tree, write_tree
 from outcrop.mapping.occupancy_index import Index, TreeDump
@@ -55,7 +54,7 @@ from outcrop.mapping.occupancy_types import (
     is_number,
 )
 
-__all__ = ["OccupancyMap", "occupied_iou"]
+__all__ = ["OccupancyMap"]
 
 Float64Array = npt.NDArray[np.float64]
 Int64Array = npt.NDArray[np.int64]
@@ -416,20 +415,3 @@ class OccupancyMap:
         self._ensure_index()
         return ot.index_mismatches(self._tree, self._index.keys, self._index.vals,
                                    self._config.resolution_m, sample, seed)
-
-
-def occupied_iou(map_a: OccupancyMap, map_b: OccupancyMap) -> float:
-    """Intersection over union of two maps' occupied voxel keys (same resolution).
-
-    Returns 1.0 when both maps have no occupied voxel.
-    """
-    if not math.isclose(map_a.resolution_m, map_b.resolution_m, rel_tol=1e-9):
-        raise ValueError(
-            f"resolutions differ: {map_a.resolution_m} m vs {map_b.resolution_m} m"
-        )
-    a = pk.pack_keys(map_a.occupied_keys())
-    b = pk.pack_keys(map_b.occupied_keys())
-    union = np.union1d(a, b).size
-    if union == 0:
-        return 1.0
-    return float(np.intersect1d(a, b, assume_unique=True).size / union)

@@ -11,7 +11,8 @@ import pytest
 
 from outcrop.flight.bench.fusion_frames import backproject, room_sequence
 from outcrop.mapping import packed_keys as pk
-from outcrop.mapping.occupancy import OccupancyMap, occupied_iou
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_compare import occupied_iou
 from outcrop.mapping.occupancy_types import (
     MapFileError,
     MappingConfig,

@@ -22,7 +22,8 @@ import numpy as np
 
 from outcrop.flight.bench.fusion_frames import Frame, kitchen_sequence, room_sequence
 from outcrop.mapping import voxel_index as vi
-from outcrop.mapping.occupancy import OccupancyMap, occupied_iou
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_compare import occupied_iou
 from outcrop.mapping.occupancy_types import MappingConfig
 
 # ------------------------------------------------------------------ timing
