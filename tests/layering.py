@@ -8,6 +8,9 @@ neither imports the other, except that the simulator may import the shared value
 no bare ``perception`` / ``mapping`` / ``planning`` / ``flight`` imports (the code is the
 ``outcrop`` namespace).
 
+The heavy third-party libraries are each imported in their adapter modules only
+(:data:`ADAPTERS`), so that the rest of the code is plain NumPy.
+
 Every import counts: at module level, inside functions and under ``TYPE_CHECKING``.
 """
 
@@ -41,6 +44,23 @@ LAYERS = (
     ("outcrop.flight.bench", 5, "the benchmarks"),
     ("outcrop.flight.cli", 6, "the command line"),
 )
+
+ADAPTERS = {
+    "open3d": (
+        "outcrop.perception.realsense",
+        "outcrop.perception.synthetic",
+        "outcrop.planning.mesh_io",
+    ),
+    "octomap": (
+        "outcrop.mapping.occupancy",
+        "outcrop.mapping.occupancy_files",
+        "outcrop.mapping.occupancy_tree",
+    ),
+    "ompl": ("outcrop.planning.ompl_planner",),
+    "mavsdk": ("outcrop.flight.link", "outcrop.flight.mavsdk_session"),
+    "pyrealsense2": (),
+}
+"""Third-party library -> the only modules that may import it."""
 
 
 @dataclass(frozen=True)
@@ -208,3 +228,24 @@ def _walk(component: list[str], graph: dict[str, set[str]]) -> list[str]:
                     nxt.append(w)
         frontier = nxt
     return [*component, start]
+
+
+def adapter_violations(root: Path) -> list[str]:
+    """One line per import of an :data:`ADAPTERS` library outside its adapter modules."""
+    errors: list[str] = []
+    for name, path in modules(root).items():
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                targets = [node.module]
+            else:
+                continue
+            for library in {target.split(".")[0] for target in targets} & set(ADAPTERS):
+                if name not in ADAPTERS[library]:
+                    allowed = ", ".join(ADAPTERS[library]) or "no module yet"
+                    errors.append(
+                        f"{_where(root, path, node.lineno)}: {name} imports {library}, which "
+                        f"only its adapter modules import ({allowed})"
+                    )
+    return errors

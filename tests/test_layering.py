@@ -8,7 +8,10 @@ from pathlib import Path
 
 import pytest
 from conftest import REPO
-from layering import circles, imports, layer, modules, violations
+from layering import adapter_violations, circles, imports, layer, modules, violations
+
+
+MAX_LINES = 420
 
 
 def _tree(root: Path, files: dict[str, str]) -> Path:
@@ -46,6 +49,35 @@ def test_the_project_keeps_its_layers() -> None:
 def test_the_project_has_no_import_circles() -> None:
     found = circles(REPO)
     assert not found, "import circles:\n" + "\n".join(" -> ".join(c) for c in found)
+
+
+def test_third_party_libraries_are_imported_in_their_adapters_only() -> None:
+    found = adapter_violations(REPO)
+    assert not found, "\n".join(found)
+
+
+def test_an_adapter_library_imported_elsewhere_is_named(tmp_path: Path) -> None:
+    root = _tree(
+        tmp_path,
+        {**CLEAN, "planning/field.py": "def f():\n    import open3d.core as o3c\n"},
+    )
+    found = adapter_violations(root)
+    assert found == [
+        "planning/field.py:2: outcrop.planning.field imports open3d, which only its adapter "
+        "modules import (outcrop.perception.realsense, outcrop.perception.synthetic, "
+        "outcrop.planning.mesh_io)"
+    ]
+
+
+def test_no_module_is_over_about_400_lines() -> None:
+    """ARCHITECTURE.md: a module that passes ~400 lines is split along its seams."""
+    files = [*modules(REPO).values(), *(REPO / "tests").glob("*.py")]
+    long = {
+        str(path.relative_to(REPO)): n
+        for path in files
+        if (n := len(path.read_text().splitlines())) > MAX_LINES
+    }
+    assert not long, f"over {MAX_LINES} lines, split along their seams: {long}"
 
 
 def test_every_package_module_is_found_under_the_namespace() -> None:
