@@ -10,7 +10,6 @@ import pytest
 from conftest import REPO
 from layering import adapter_violations, circles, imports, layer, modules, violations
 
-
 MAX_LINES = 420
 
 
