@@ -1,7 +1,7 @@
 """Obstacle extraction: the occupancy map → merged boxes, the planning field's sources.
 
 Occupied voxels are merged into boxes per block of the map's change grid
-(:class:`mapping.boxes.BlockBoxes`), so after each insertion only the blocks that the
+(:class:`outcrop.mapping.boxes.BlockBoxes`), so after each insertion only the blocks that the
 insertion changed are merged again.  Unknown space is handled as configured:
 
 - ``"free"``: unknown space is assumed free (optimistic);

@@ -1,6 +1,6 @@
 """Probabilistic 3-D occupancy map: OctoMap (Hornung et al., Autonomous Robots 2013) with a
-fast insertion path. With ``mapping.occupancy_tree`` (the tree's operations) and
-``mapping.occupancy_files`` (its files), the only modules of the project that import
+fast insertion path. With ``outcrop.mapping.occupancy_tree`` (the tree's operations) and
+``outcrop.mapping.occupancy_files`` (its files), the only modules of the project that import
 ``octomap``.
 
 Frames and units: every metric array is in the map (world ENU) frame, in metres. Voxel

@@ -1,4 +1,4 @@
-"""Comparisons of two occupancy maps (``mapping.occupancy``), for tests and benchmarks.
+"""Comparisons of two occupancy maps (``outcrop.mapping.occupancy``), for tests and benchmarks.
 
 ``occupied_iou``: how far two maps agree on their occupied voxels, e.g. the fast insertion
 path against OctoMap's own ``insertPointCloud``.

@@ -1,9 +1,8 @@
-"""OctoMap files of the occupancy map (``mapping.occupancy``): part of its OctoMap adapter.
+"""OctoMap files of the occupancy map (``outcrop.mapping.occupancy``): part of its OctoMap adapter.
 
-Writing a tree to ``.bt`` (OctoMap binary, opens in octovis) or ``.ot`` (full, with
-log-odds), and reading either back with the config it is to be updated with. With
-``mapping.occupancy`` and ``mapping.occupancy_tree``, the only modules of the project that
-import ``octomap``.
+Writing a tree to ``.bt`` (OctoMap binary, opens in octovis) or ``.ot`` (full, with log-odds), and
+reading either back with the config it is to be updated with. With ``outcrop.mapping.occupancy`` and
+``outcrop.mapping.occupancy_tree``, the only modules of the project that import ``octomap``.
 """
 
 from __future__ import annotations

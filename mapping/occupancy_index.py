@@ -1,8 +1,9 @@
-"""The tree dump and the voxel index of the occupancy map (``mapping.occupancy``), no octomap.
+"""The tree dump and the voxel index of the occupancy map (``outcrop.mapping.occupancy``), no
+octomap.
 
 ``TreeDump`` holds an OctoMap tree's nodes as parsed from its ``.ot`` stream
-(``mapping.occupancy_tree.dump``); ``Index`` holds the map's hash index of voxel log-odds
-(the arrays of ``mapping.voxel_index``) with the bookkeeping of its kernel calls: built from
+(``outcrop.mapping.occupancy_tree.dump``); ``Index`` holds the map's hash index of voxel log-odds
+(the arrays of ``outcrop.mapping.voxel_index``) with the bookkeeping of its kernel calls: built from
 a dump, updated by a scan, planned into octree writes, queried.
 """
 
@@ -41,7 +42,7 @@ class TreeDump:
 
 @dataclass
 class Index:
-    """Hash index of voxel log-odds (see ``mapping.voxel_index``)."""
+    """Hash index of voxel log-odds (see ``outcrop.mapping.voxel_index``)."""
 
     keys: Int64Array = field(default_factory=lambda: np.full(4096, pk.EMPTY, dtype=np.int64))
     vals: npt.NDArray[np.float32] = field(default_factory=lambda: np.zeros(4096, np.float32))

@@ -1,4 +1,4 @@
-"""Change reports and crop regions of the occupancy map (``mapping.occupancy``), no octomap.
+"""Change reports and crop regions of the occupancy map (``outcrop.mapping.occupancy``), no octomap.
 
 The ``ChangedRegion`` of one insertion: exact, from the packed keys of the voxels that
 changed state (the fast path), or a conservative cover, from the scan's origin and its

@@ -1,12 +1,12 @@
-"""The OctoMap tree of the occupancy map (``mapping.occupancy``): part of its OctoMap adapter.
+"""The OctoMap tree of the occupancy map (``outcrop.mapping.occupancy``): part of its OctoMap
+adapter.
 
-Everything the map does to its ``octomap.OcTree`` itself: configuration and log-odds
-parameters, the lazy writes of the fast path, plain point-cloud insertion, the tree-level
-views and maintenance, and the check of the voxel index against the tree's leaves.
-Tree-level views (``occupied_voxels``, ``stats``, ``crop``, ``prune``) parse the tree's
-own ``.ot`` node stream with numba instead of walking it from Python. With
-``mapping.occupancy`` and ``mapping.occupancy_files``, the only modules of the project that
-import ``octomap``.
+Everything the map does to its ``octomap.OcTree`` itself: configuration and log-odds parameters, the
+lazy writes of the fast path, plain point-cloud insertion, the tree-level views and maintenance, and
+the check of the voxel index against the tree's leaves. Tree-level views (``occupied_voxels``,
+``stats``, ``crop``, ``prune``) parse the tree's own ``.ot`` node stream with numba instead of
+walking it from Python. With ``outcrop.mapping.occupancy`` and ``outcrop.mapping.occupancy_files``,
+the only modules of the project that import ``octomap``.
 """
 
 from __future__ import annotations

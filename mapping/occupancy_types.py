@@ -1,4 +1,4 @@
-"""Parameters, states and reports of the occupancy map (``mapping.occupancy``).
+"""Parameters, states and reports of the occupancy map (``outcrop.mapping.occupancy``).
 
 Plain dataclasses and key conversions, no octomap: ``MappingConfig`` (validated on
 construction, physical units), the three voxel states, and the typed results of

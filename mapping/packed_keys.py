@@ -1,9 +1,9 @@
 """Packed OctoMap voxel keys and the open-addressing hash primitives on them (numba kernels,
 no octomap import here).
 
-The key constants and packing, and the hash-set primitives (linear probing, Fibonacci
-hashing) shared by ``mapping.raycast`` (one scan's key sets), ``mapping.voxel_index`` (the
-voxel log-odds index) and ``mapping.octree_stream`` (OctoMap's ``.ot`` node stream).
+The key constants and packing, and the hash-set primitives (linear probing, Fibonacci hashing)
+shared by ``outcrop.mapping.raycast`` (one scan's key sets), ``outcrop.mapping.voxel_index`` (the
+voxel log-odds index) and ``outcrop.mapping.octree_stream`` (OctoMap's ``.ot`` node stream).
 
 Keys
 ----

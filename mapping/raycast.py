@@ -3,7 +3,7 @@
 Endpoint de-duplication per voxel and a 3-D DDA over voxel keys (Amanatides & Woo, "A Fast
 Voxel Traversal Algorithm for Ray Tracing", Eurographics 1987), ported from OctoMap's
 ``computeRayKeys`` so that a scan yields OctoMap's own free / occupied key sets. The keys,
-their packing and the hash primitives are in ``mapping.packed_keys``.
+their packing and the hash primitives are in ``outcrop.mapping.packed_keys``.
 """
 
 from __future__ import annotations

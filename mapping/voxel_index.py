@@ -1,10 +1,10 @@
 """Numba hash index of voxel log-odds that mirrors an OctoMap tree (no octomap import).
 
 Open addressing (linear probing, Fibonacci hashing) from packed keys (see
-``mapping.packed_keys``) to float32 log-odds. A voxel has its own entry once updated; a pruned
-OctoMap leaf (after a load or a rebuild) is one entry at its level, and a voxel's own
-entry overrides the pruned node that holds it. Updates use OctoMap's ``updateNode``
-arithmetic, so the index and the tree hold the same values bit for bit.
+``outcrop.mapping.packed_keys``) to float32 log-odds. A voxel has its own entry once updated; a
+pruned OctoMap leaf (after a load or a rebuild) is one entry at its level, and a voxel's own entry
+overrides the pruned node that holds it. Updates use OctoMap's ``updateNode`` arithmetic, so the
+index and the tree hold the same values bit for bit.
 """
 
 from __future__ import annotations

@@ -32,13 +32,13 @@ Decisions (see :class:`DatasetReadConfig` for the numbers):
 - Depth is converted to metres (``value / depth_units_per_m``; 0 and 65535 = no reading,
   see :func:`read_depth_png`) and, when
   ``depth_is_radial``, from distance along the ray to z.  Range limits are *not* applied
-  here: the frame holds what the sensor reported (see ``perception.filters``).
+  here: the frame holds what the sensor reported (see ``outcrop.perception.filters``).
 - A uint16 PNG cannot hold NaN or negative depth; any image that is not single-channel
   16-bit (an 8-bit PNG, a 16-bit RGB PNG) is WRONG_PIXEL_FORMAT.
 
 The writer (flights record with it, tests build datasets with it) is
-:class:`perception.dataset_writer.DatasetWriter`; what both share (sensor.json, the
-INCOMPLETE marker, :class:`DatasetError`) is in :mod:`perception.dataset_format`.
+:class:`outcrop.perception.dataset_writer.DatasetWriter`; what both share (sensor.json, the
+INCOMPLETE marker, :class:`DatasetError`) is in :mod:`outcrop.perception.dataset_format`.
 """
 
 from __future__ import annotations

@@ -3,8 +3,8 @@
 :class:`DatasetSensor` is the contents of sensor.json (:func:`read_sensor_json` reads and
 validates it, :func:`check_rigid` its ``cam2body``); ``INCOMPLETE_MARKER`` names the file
 present while a recording is being written; :class:`DatasetError` says that a dataset cannot
-be read at all.  The reader, with the directory layout, is :mod:`perception.dataset`; the
-writer is :mod:`perception.dataset_writer`.
+be read at all.  The reader, with the directory layout, is :mod:`outcrop.perception.dataset`; the
+writer is :mod:`outcrop.perception.dataset_writer`.
 """
 
 from __future__ import annotations

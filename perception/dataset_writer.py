@@ -1,6 +1,6 @@
 """Record a dataset directory (ARCHITECTURE.md "Dataset directory") frame by frame.
 
-The reader is :mod:`perception.dataset`; this writes the same format: sensor.json,
+The reader is :mod:`outcrop.perception.dataset`; this writes the same format: sensor.json,
 depth.txt, depth/*.png (uint16), groundtruth.txt, and an ``INCOMPLETE`` marker while the
 recording is open.
 """

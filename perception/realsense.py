@@ -4,7 +4,7 @@ The only module that uses Open3D's RealSense API (``open3d.t.io.RSBagReader`` an
 ``open3d.t.io.RealSenseSensor``).  Both give colour + depth pairs with the depth *aligned
 to the colour camera* (Open3D always aligns), so the intrinsics are the colour stream's
 (``metadata.intrinsics``) and depth is z in ``1 / metadata.depth_scale`` metres, 0 = no
-reading.  Frames come out as :class:`~perception.frame.DepthFrame` s.
+reading.  Frames come out as :class:`~outcrop.perception.frame.DepthFrame` s.
 
 Poses.  A bag carries no pose.  :class:`RSBagSource` reads a TUM ``groundtruth.txt``
 beside the bag (same folder, or the path given) and gives each frame the pose nearest in
@@ -125,7 +125,7 @@ class RSBagSource:
     groundtruth : TUM trajectory, seconds since the start of the bag; default
         ``groundtruth.txt`` beside the bag when it exists, else identity poses.
     pose_tolerance_s : largest time difference between a frame and its pose [s]
-    quat_norm_tol : see :func:`perception.poses.read_groundtruth`
+    quat_norm_tol : see :func:`outcrop.perception.poses.read_groundtruth`
 
     Iterating opens the bag, yields its frames and closes it.  ``n_skipped_no_pose``
     counts the frames of the last iteration dropped for want of a pose, and

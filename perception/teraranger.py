@@ -1,12 +1,13 @@
 """TeraRanger Evo 64px and Evo 60 m sensors: serial devices (pyserial) and recorded replay.
 
-:class:`Evo64px` configures the sensor with acknowledged commands and streams
-:class:`Evo64pxFrame`; :class:`Evo60m` streams :class:`Evo60mReading`.  ``replay_evo64px`` /
-``replay_evo60m`` turn a raw capture (bytes exactly as read from the port) into timestamped
-frames.  Failures raise :class:`TerarangerError` with a one-line reason.  The wire protocol
-is in :mod:`perception.teraranger_commands` (commands, acks), :mod:`perception.teraranger_frames`
-(the frames as values) and :mod:`perception.teraranger_protocol` (the frames' bytes, parsers);
-this is the only module that imports pyserial.
+:class:`Evo64px` configures the sensor with acknowledged commands and streams :class:`Evo64pxFrame`;
+:class:`Evo60m` streams :class:`Evo60mReading`.  ``replay_evo64px`` / ``replay_evo60m`` turn a raw
+capture (bytes exactly as read from the port) into timestamped frames.  Failures raise
+:class:`TerarangerError` with a one-line reason.  The wire protocol is in
+:mod:`outcrop.perception.teraranger_commands` (commands, acks),
+:mod:`outcrop.perception.teraranger_frames` (the frames as values) and
+:mod:`outcrop.perception.teraranger_protocol` (the frames' bytes, parsers); this is the only module
+that imports pyserial.
 
 The single-beam Evo's replies to commands are not documented (Terabee's own driver sends
 the binary-mode command and reads no reply), so :meth:`Evo60m.start` awaits none.

@@ -6,8 +6,8 @@ After the Terabee datasheets and Terabee/terabee_api:
   Acks (Evo 64px): ``0x14``, command byte >> 4, ``0x00`` ack / ``0xFF`` refused, CRC-8.
 
 Also the Evo 64px measurement modes the commands select.  Plain Python; the frames are in
-:mod:`perception.teraranger_frames` and :mod:`perception.teraranger_protocol`, the serial
-devices in :mod:`perception.teraranger`.
+:mod:`outcrop.perception.teraranger_frames` and :mod:`outcrop.perception.teraranger_protocol`, the
+serial devices in :mod:`outcrop.perception.teraranger`.
 """
 
 from __future__ import annotations

@@ -4,11 +4,11 @@
 :class:`Evo64pxLayout` that carries it) and :class:`Evo60mReading` (one beam).
 
 Both sensors report distance along the ray; ``to_depth_frame`` converts it to pinhole depth
-with :func:`perception.frame.radial_to_depth`.  Pixel (row 0, column 0) is taken as the
+with :func:`outcrop.perception.frame.radial_to_depth`.  Pixel (row 0, column 0) is taken as the
 top-left of the image in the camera optical frame (x right, y down, z forward).
 
 Plain Python and numpy; their bytes on the wire (encoders, parsers) are in
-:mod:`perception.teraranger_protocol`.
+:mod:`outcrop.perception.teraranger_protocol`.
 """
 
 from __future__ import annotations

@@ -13,9 +13,10 @@ Terabee/terabee_api (``shared/data/README.md`` has the 64px spec):
   CRC-8 of the first three; 0x0000 = too close, 0x0001 = unable to measure, 0xFFFF = too
   far (Evo 60 m user manual, section 4.4.3; terabee_api ``TerarangerBasicCommon``).
 
-Plain Python and numpy; the frames decode to the values of :mod:`perception.teraranger_frames`.
-The commands and acks are in :mod:`perception.teraranger_commands`, the serial devices and
-replay in :mod:`perception.teraranger`.
+Plain Python and numpy; the frames decode to the values of
+:mod:`outcrop.perception.teraranger_frames`. The commands and acks are in
+:mod:`outcrop.perception.teraranger_commands`, the serial devices and replay in
+:mod:`outcrop.perception.teraranger`.
 """
 
 from __future__ import annotations

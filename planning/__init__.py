@@ -7,7 +7,7 @@ voxels), ``tessellate`` (obstacles → triangles), ``map_scene`` (an occupancy m
 scene), ``field`` (the sigmoid field), ``gradient`` / ``safe_zone`` / ``moving_points`` (the
 thesis's planners), ``ompl_planner`` (the OMPL adapter), ``validity`` (its state and segment
 checks, without ompl), ``postprocess`` (shortcut and smoothing), ``planner`` (the default
-planner and the one entry point, :func:`planning.planner.plan_scene`), ``metrics``,
+planner and the one entry point, :func:`outcrop.planning.planner.plan_scene`), ``metrics``,
 ``scenarios`` (the seeded scenes of ``outcrop bench planners``) with ``scenario_shapes``
 (their building blocks) and ``scenario_clutter`` (the thesis layouts and the forests),
 ``plot``.

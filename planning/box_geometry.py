@@ -1,11 +1,11 @@
 """Planning among axis-aligned boxes (a live map's merged voxels) without a SceneGeometry.
 
-A :class:`planning.scene.Scene` builds exact distance structures for arbitrary primitives
+A :class:`outcrop.planning.scene.Scene` builds exact distance structures for arbitrary primitives
 once, which takes 0.1–0.5 s for a thousand boxes: fine for a scene known in advance, too
 slow for replanning ten times a second on a map that grows while flying.  For boxes alone
 the field's own uniform-grid index answers the same question exactly within a reach, so
 :class:`BoxGeometry` is built in milliseconds, and :class:`BoxProblem` carries what
-:func:`planning.planner.plan_scene` reads from a scene.
+:func:`outcrop.planning.planner.plan_scene` reads from a scene.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ class BoxGeometry:
 
 @dataclass(frozen=True, eq=False)
 class BoxProblem:
-    """A planning query among boxes: what :func:`planning.planner.plan_scene` reads from a
+    """A planning query among boxes: what :func:`outcrop.planning.planner.plan_scene` reads from a
     scene (start, goal, bounds, vehicle radius, distances), nothing else."""
 
     bounds_min_W: NDArray[np.float64]

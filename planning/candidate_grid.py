@@ -1,9 +1,9 @@
-"""The candidate grid of :class:`planning.geometry.SceneGeometry`, compiled with numba.
+"""The candidate grid of :class:`outcrop.planning.geometry.SceneGeometry`, compiled with numba.
 
 Kernel tables of the primitives (yawed boxes, vertical capped cylinders, spheres), their
 closed-form signed distances, the candidate lists of each cell of the uniform grid, and the
 point queries through them. Why a cell's candidates give the exact distance is in
-:mod:`planning.geometry`.
+:mod:`outcrop.planning.geometry`.
 """
 
 from __future__ import annotations

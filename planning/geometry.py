@@ -8,7 +8,7 @@ and the scene's distance is the minimum over obstacles. Outside every obstacle t
 exact distance to the nearest surface [m]; inside, it is negative with magnitude the
 penetration into the obstacle that contains the point most deeply (a lower bound of the
 depth when obstacles overlap). Open meshes have no inside: their distance is unsigned
-(see :mod:`planning.mesh_io`).
+(see :mod:`outcrop.planning.mesh_io`).
 
 Primitives (yawed boxes, vertical capped cylinders, spheres) use the closed-form distance
 of a convex shape q ↦ |max(q, 0)| + min(max_a q_a, 0) (e.g. Quílez, "distance functions"),
@@ -249,7 +249,7 @@ class SceneGeometry:
         -------
         lo, hi : (K, 3) float64, metres, world ENU
             Lower and upper box corners (read-only; cached per resolution). See
-            :mod:`planning.voxelize` for how each obstacle type is cut.
+            :mod:`outcrop.planning.voxelize` for how each obstacle type is cut.
         """
         res = float(resolution_m)
         if not math.isfinite(res) or res <= 0.0:

@@ -2,7 +2,7 @@
 
     x_{k+1} = x_k − α ∇J(x_k),      J(x) = w_g ‖x − x_goal‖² + U(x)
 
-with U the sigmoid obstacle field (``planning.field``), w_g [1/m²] the goal weight and α
+with U the sigmoid obstacle field (``outcrop.planning.field``), w_g [1/m²] the goal weight and α
 [m² per field unit] the gain; a step is capped at ``max_step_m``.  Its known failures are
 kept on purpose, it is the baseline the other planners must beat: it stops in local
 minima where repulsion balances attraction (obstacles across the straight line), it does

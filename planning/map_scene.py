@@ -2,7 +2,7 @@
 
 The boxes are exactly the map's occupied voxels (merged), so the scene's true geometry —
 what clearances are measured against — is the map's occupied voxels.  Unknown space is
-handled by the extraction policy (``mapping.extract``): with ``obstacle-in-range`` the
+handled by the extraction policy (``outcrop.mapping.extract``): with ``obstacle-in-range`` the
 unknown cells within sensor range of the start become obstacles too, and the report says
 how many.
 """

@@ -1,11 +1,11 @@
-"""Triangle meshes → axis-aligned boxes through voxels, for :mod:`planning.voxelize`.
+"""Triangle meshes → axis-aligned boxes through voxels, for :mod:`outcrop.planning.voxelize`.
 
 A mesh is voxelised with voxel edge r/√3 for a resolution r [m], so that a voxel that
 touches a triangle is within r of it: every voxel a triangle touches is marked (triangle–box
 separating axis test, Akenine-Möller 2001, "Fast 3D triangle-box overlap testing"), the
 interior of a watertight mesh is optionally filled, and the voxels are merged greedily into
 boxes (grow along x, then y, then z). The boxes keep the cover and tight guarantees of
-:mod:`planning.voxelize`.
+:mod:`outcrop.planning.voxelize`.
 """
 
 from __future__ import annotations

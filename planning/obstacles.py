@@ -1,6 +1,6 @@
 """Obstacles known in advance: boxes, cylinders, spheres and meshes, and their checks.
 
-The obstacle types of a scene file (see :mod:`planning.scene`), world ENU metres, each
+The obstacle types of a scene file (see :mod:`outcrop.planning.scene`), world ENU metres, each
 checked on construction: NaN/inf, wrong lengths or non-positive sizes raise
 :class:`SceneError` with one line naming the key. The same value checks serve the scene
 file parser.

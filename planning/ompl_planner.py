@@ -7,11 +7,11 @@ a → b is valid iff the n + 1 points
 
     p_k = a + (k / n) (b − a),   k = 0 … n,   n = ⌈|b − a| / resolution_m⌉
 
-are valid (the same points :func:`planning.validity.segment_points` returns, used for the
+are valid (the same points :func:`outcrop.planning.validity.segment_points` returns, used for the
 final re-check).
 
 Speed.  OMPL calls back into Python for every validity query; the
-:class:`planning.validity.Oracle` answers them with few clearance evaluations (see there).
+:class:`outcrop.planning.validity.Oracle` answers them with few clearance evaluations (see there).
 
 Determinism.  Every OMPL sampler draws its seed from one process-wide seed generator.
 ``RNG.setSeed`` can be called again after sampling started: OMPL then logs "Random number

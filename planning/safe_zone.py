@@ -1,6 +1,6 @@
 """The safe-zone planner of the thesis (§7.4.2.1, fig. 9), in 2-D and 3-D.
 
-The safe zone is {x : U(x) < U_safe} of the sigmoid field (``planning.field``).  At each
+The safe zone is {x : U(x) < U_safe} of the sigmoid field (``outcrop.planning.field``).  At each
 step k the point x_k moves toward the goal; when that step would leave the safe zone it
 slides along the zone's boundary instead: with n = ∇U / ‖∇U‖ it steps along a tangent t ⟂ n
 and is projected back onto the level set U = U_safe by Newton steps on ln U.  Points thus

@@ -1,9 +1,10 @@
-"""Seeded scene families of obstacles strewn across the flight line, for :mod:`planning.scenarios`.
+"""Seeded scene families of obstacles strewn across the flight line, for
+:mod:`outcrop.planning.scenarios`.
 
 The layouts of published tests: the thesis's 2-D and 3-D layouts (``thesis-2d``,
 ``thesis-3d``) and the random-pillar forests of EGO-Planner (``forest``, ``dense-forest``).
 Each family draws one scene from the generator it is given; the promises every scene keeps
-are in :mod:`planning.scenarios`.
+are in :mod:`outcrop.planning.scenarios`.
 """
 
 from __future__ import annotations

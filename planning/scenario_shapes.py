@@ -1,4 +1,4 @@
-"""Building blocks of the seeded benchmark scenes of :mod:`planning.scenarios`.
+"""Building blocks of the seeded benchmark scenes of :mod:`outcrop.planning.scenarios`.
 
 Obstacles as scene-file dicts (``box``, vertical ``cylinder``, ``sphere``; world ENU metres,
 every number a plain ``float`` rounded to 0.1 mm), the extents and spacing tests the

@@ -26,7 +26,7 @@ Quadrotors", RA-L 2021); the others are the classic traps of potential-field pla
 
 Examples
 --------
->>> from planning.scenarios import FAMILIES, generate
+>>> from outcrop.planning.scenarios import FAMILIES, generate
 >>> scene = generate("u-trap", 3)
 >>> scene["name"]
 'u-trap-003'

@@ -16,10 +16,10 @@ Cylinders are vertical with ``center`` the middle of the axis; a box's ``yaw_deg
 counter-clockwise about +z (ENU); a mesh path is relative to the scene file. Anything
 malformed — unknown keys or types, wrong lengths, NaN/inf, non-positive sizes, empty
 bounds, a start or goal outside the bounds, a missing or empty mesh — raises
-:class:`planning.obstacles.SceneError` with one line naming the key. Start or goal *inside
+:class:`outcrop.planning.obstacles.SceneError` with one line naming the key. Start or goal *inside
 an obstacle* is left to the planner (START_IN_COLLISION / GOAL_IN_COLLISION);
 ``scene.geometry`` gives the signed distance it needs. The obstacle types are in
-:mod:`planning.obstacles`.
+:mod:`outcrop.planning.obstacles`.
 """
 
 from __future__ import annotations

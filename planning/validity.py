@@ -1,6 +1,6 @@
 """Validity of states and straight segments from a clearance function, for the OMPL adapter.
 
-What :mod:`planning.ompl_planner` asks while OMPL plans, answered without ``ompl``: is the
+What :mod:`outcrop.planning.ompl_planner` asks while OMPL plans, answered without ``ompl``: is the
 clearance d(x) of a state at least m = ``min_clearance_m``, and is it so at every point p_k
 of a straight segment (:func:`segment_points`)? The :class:`Oracle` answers OMPL's state and
 segment queries and counts them; :func:`path_is_valid` re-checks a finished path in one

@@ -20,7 +20,7 @@ and as few boxes as that allows, using the shape where it helps:
   is within r of it): every voxel a triangle touches is marked (triangle–box separating
   axis test, Akenine-Möller 2001, "Fast 3D triangle-box overlap testing"), the interior of
   a watertight mesh is optionally filled, and the voxels are merged greedily into boxes
-  (grow along x, then y, then z); this is :mod:`planning.mesh_voxels`.
+  (grow along x, then y, then z); this is :mod:`outcrop.planning.mesh_voxels`.
 
 For the prisms: a slab of width w over a convex footprint is covered by the footprint's
 extent inside the slab, and any point of that box is within w of the footprint (the

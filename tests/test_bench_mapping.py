@@ -8,22 +8,22 @@ import math
 import numpy as np
 import pytest
 
-from outcrop.flight.bench.mapping import (
+from outcrop.flight.bench.mapping import run_mapping_bench
+from outcrop.flight.bench.mapping_cases import (
     VGA_SENSOR,
     Flyby,
     bench_sensors,
-    evaluate_targets,
     flyby_for_scene,
     flyby_poses,
+    render_flyby,
+)
+from outcrop.flight.bench.mapping_report import (
+    evaluate_targets,
     format_accuracy_table,
     format_targets_table,
     format_timing_table,
-    render_flyby,
-    run_mapping_bench,
-    surface_accuracy,
-    thin_points,
-    voxel_tolerance_m,
 )
+from outcrop.flight.bench.surface_accuracy import surface_accuracy, thin_points, voxel_tolerance_m
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.mapping.occupancy_types import MappingConfig, keys_to_coords
 from outcrop.perception.frame import sensor_model

@@ -1,4 +1,4 @@
-"""perception.dataset: reading the dataset directory; bad frames are skipped and counted, a
+"""outcrop.perception.dataset: reading the dataset directory; bad frames are skipped and counted, a
 dataset that cannot be read at all is an error.
 """
 

@@ -1,4 +1,5 @@
-"""perception.dataset on the real data in ../shared/data: the 7-Scenes kitchen, TUM frames."""
+"""outcrop.perception.dataset on the real data in ../shared/data: the 7-Scenes kitchen, TUM
+frames."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""perception.dataset_writer: recordings read back as written, crashed ones as incomplete."""
+"""outcrop.perception.dataset_writer: recordings read back as written, crashed ones as
+incomplete."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""perception.filters: synthetic depth images with known answers."""
+"""outcrop.perception.filters: synthetic depth images with known answers."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Tests of mapping.occupancy: analytic scenes, fast vs plain OctoMap, files, crop, config."""
+"""Tests of outcrop.mapping.occupancy: analytic scenes, fast vs plain OctoMap, files, crop,
+config."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""perception.realsense: what can be tested without a camera or a recorded .bag.
+"""outcrop.perception.realsense: what can be tested without a camera or a recorded .bag.
 
 A real ``.bag`` is recorded from librealsense's software device (pyrealsense2, ``dev``
 extra; the tests using it skip without it) to test RSBagSource end to end.  Untested:

@@ -1,4 +1,4 @@
-"""perception.teraranger: the Evo 64px and Evo 60 m over a serial port.
+"""outcrop.perception.teraranger: the Evo 64px and Evo 60 m over a serial port.
 
 Serial I/O runs over a real pseudo-terminal pair with a thread playing the sensor, and over
 pyserial's ``loop://``; the frames it streams come from ``encode_evo64px_frame``.

@@ -1,4 +1,5 @@
-"""Boxes grown up and down into space a narrow sensor has not seen (``mapping.unseen_pad``)."""
+"""Boxes grown up and down into space a narrow sensor has not seen
+(``outcrop.mapping.unseen_pad``)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Frames of the fusion benchmark (``flight.bench.fusion_timing``), in plain NumPy.
+"""Frames of the fusion benchmark (``outcrop.flight.bench.fusion_timing``), in plain NumPy.
 
 Depth images rendered analytically from a synthetic room (walls 3-5 m away, a boulder,
 holes and noise) and, optionally, the real Kinect frames of the 7-Scenes kitchen,

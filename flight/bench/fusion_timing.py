@@ -1,6 +1,6 @@
 """Benchmark of depth-frame fusion: the fast path against OctoMap's ``insertPointCloud``.
 
-Inputs are plain NumPy frames (``flight.bench.fusion_frames``): depth images rendered
+Inputs are plain NumPy frames (``outcrop.flight.bench.fusion_frames``): depth images rendered
 analytically from a synthetic room (walls 3-5 m away, a boulder, holes and noise) and,
 optionally, the real Kinect frames of the 7-Scenes kitchen, back-projected with a small
 pinhole helper. Times are wall-clock milliseconds per frame; the fast and plain maps are

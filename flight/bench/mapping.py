@@ -31,7 +31,8 @@ report records ``OPENBLAS_NUM_THREADS`` (set it to 1 for steady numbers).
 This module holds the entry point :func:`run_mapping_bench` (the orchestration: the timing
 loop, the accuracy loop, the replay, ``mapping.json``); the measurement cases are in
 :mod:`outcrop.flight.bench.mapping_cases`, the tables and targets in
-:mod:`outcrop.flight.bench.mapping_report`, and their public names are re-exported here.
+:mod:`outcrop.flight.bench.mapping_report`, the accuracy metrics in
+:mod:`outcrop.flight.bench.surface_accuracy`.
 """
 
 from __future__ import annotations
@@ -49,7 +50,6 @@ from tqdm import tqdm
 
 from outcrop.flight.bench.fusion_timing import insert_fast, insert_plain, run_pair, warm_up
 from outcrop.flight.bench.mapping_cases import (
-    VGA_SENSOR,
     Flyby,
     RenderedFlyby,
     _accuracy_of_flyby,
@@ -62,15 +62,9 @@ from outcrop.flight.bench.mapping_cases import (
 )
 from outcrop.flight.bench.mapping_report import (
     evaluate_targets,
-    format_accuracy_table,
     format_report,
-    format_targets_table,
-    format_timing_table,
 )
 from outcrop.flight.bench.surface_accuracy import (
-    SurfaceAccuracy,
-    surface_accuracy,
-    thin_points,
     voxel_tolerance_m,
 )
 from outcrop.mapping.occupancy_types import MappingConfig
@@ -80,26 +74,7 @@ from outcrop.perception.synthetic import SyntheticDepthCamera
 from outcrop.planning.scene import Scene, load_scene
 from outcrop.planning.tessellate import scene_triangles
 
-__all__ = [
-    "VGA_SENSOR",
-    "Flyby",
-    "SurfaceAccuracy",
-    "bench_noise",
-    "bench_sensors",
-    "evaluate_targets",
-    "flyby_for_scene",
-    "flyby_poses",
-    "format_accuracy_table",
-    "format_report",
-    "format_targets_table",
-    "format_timing_table",
-    "render_flyby",
-    "replay_kitchen",
-    "run_mapping_bench",
-    "surface_accuracy",
-    "thin_points",
-    "voxel_tolerance_m",
-]
+__all__ = ["run_mapping_bench"]
 
 REPO = Path(__file__).resolve().parents[2]
 SCENES_DIR = REPO / "datasets" / "scenes"

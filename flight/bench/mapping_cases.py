@@ -8,7 +8,7 @@ Notes
 - sensors and fly-bys: :func:`bench_sensors` (with :data:`VGA_SENSOR`), :func:`bench_noise`,
   :class:`Flyby`, :func:`flyby_for_scene`, :func:`flyby_poses`, :func:`render_flyby`;
 - accuracy: ``_accuracy_of_flyby`` (fuse a rendered fly-by, score it with
-  :mod:`flight.bench.surface_accuracy`);
+  :mod:`outcrop.flight.bench.surface_accuracy`);
 - real-data replay: :func:`replay_kitchen`, the staged timing of the Kinect frames.
 """
 
