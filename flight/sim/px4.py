@@ -72,7 +72,6 @@ class Px4Model:
         self, config: SimVehicleConfig, signed_distance: SignedDistance | None = None
     ) -> None:
         self.config = config
-        self.config = config
         self.signed_distance = signed_distance
         self.home_W = np.array([*config.spawn_xy_m, 0.0])
         self.home_W.flags.writeable = False

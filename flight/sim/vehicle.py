@@ -42,22 +42,8 @@ __all__ = ["SimVehicle"]
 class SimVehicle(Px4Model):
     """Simulated PX4 quadrotor on a MAVLink 2 UDP link.
 
-    Parameters
-    ----------
-    config : SimVehicleConfig
-        Link, home, limits and PX4 timings.
-    signed_distance : callable, optional
-        ``signed_distance(points_W: (N, 3) float64, metres, world ENU) -> (N,) float64``
-        metres to the nearest obstacle surface (negative inside). The ground plane z = 0
-        is handled separately and must not be part of it.
-
-    Attributes
-    ----------
-    home_W : ndarray, shape (3,), float64, read-only
-        Home = the spawn point on the ground, metres, world ENU.
-    battery_pct : float
-        Remaining battery charge, percent; drains at ``battery_drain_pct_s`` while armed.
-
+    Parameters and attributes are :class:`Px4Model`'s; ``config`` also says where the
+    link sends (``gcs_host``, ``gcs_port``) and whether there is one (``link_enabled``).
     Use as a context manager (or call :meth:`close`) to release the socket and thread.
     """
 
