@@ -11,6 +11,9 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --upgrade pip
 	$(VENV)/bin/pip install --quiet -e '.[dev]'
+	@# numba's on-disk caches name the module they were compiled in; an install may have
+	@# moved modules (e.g. into the outcrop namespace), so they are compiled afresh
+	@find perception mapping planning flight -name '*.nb[ic]' -delete
 	@touch $(STAMP)
 
 demo: $(STAMP)
