@@ -58,7 +58,6 @@ class LiveMap:
         self.filters = DepthFilterConfig(
             min_range_m=sensor.min_range_m, max_range_m=sensor.max_range_m
         )
-        self.n_frames = 0
 
     def fuse(self, frame: DepthFrame) -> bool:
         """Filter one frame, insert it into the map, re-merge the boxes it changed.
@@ -78,7 +77,6 @@ class LiveMap:
             looked = np.where(np.isfinite(depth) & (depth > 0), depth, beyond).astype(np.float32)
             rays = replace(frame, depth_m=looked).points_W(self.sensor.min_range_m, math.inf)
             self.seen.insert_points(rays, frame.origin_W)
-        self.n_frames += 1
         return bool(changed)
 
     def local_boxes(

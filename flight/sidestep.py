@@ -134,7 +134,6 @@ class SidestepNavigator:
         self.phase = Phase.CLIMB
         self.n_plans = 0
         self.n_fallbacks = 0
-        self.n_frames = 0
         self._anchor_W = np.zeros(3)
         self._arrived_s: float | None = None
         self._ref_W: NDArray[np.float64] | None = None
@@ -146,7 +145,6 @@ class SidestepNavigator:
         valid = frame.depth_m[frame.valid_mask()]
         self.range_m = float(valid.min()) if valid.size else math.inf
         self.reading_s = frame.timestamp_s
-        self.n_frames += 1
 
     @property
     def blocked(self) -> bool:
