@@ -17,6 +17,7 @@ Every import counts: at module level, inside functions and under ``TYPE_CHECKING
 from __future__ import annotations
 
 import ast
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,15 +89,15 @@ def _package_of(name: str, path: Path) -> str:
     return name if path.name == "__init__.py" else name.rpartition(".")[0]
 
 
-def imports(root: Path) -> tuple[list[Import], list[str]]:
-    """The project-internal imports of every module, and the bare-name imports as errors."""
+def _statements(root: Path) -> Iterator[tuple[str, Path, int, list[str]]]:
+    """Every import statement of every module: (module, file, line, absolute targets).
+
+    ``from A import B`` targets ``A.B`` when that is a module of the project, else ``A``;
+    relative imports are resolved against the module's package.
+    """
     known = modules(root)
-    found: list[Import] = []
-    errors: list[str] = []
     for name, path in known.items():
-        tree = ast.parse(path.read_text(), filename=str(path))
-        for node in ast.walk(tree):
-            targets: list[str] = []
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
             if isinstance(node, ast.Import):
                 targets = [alias.name for alias in node.names]
             elif isinstance(node, ast.ImportFrom):
@@ -111,18 +112,26 @@ def imports(root: Path) -> tuple[list[Import], list[str]]:
                 ]
             else:
                 continue
-            line = getattr(node, "lineno", 0)
-            for target in targets:
-                if target.split(".")[0] in BARE:
-                    errors.append(
-                        f"{_where(root, path, line)}: {name} imports {target} without the "
-                        f"outcrop namespace (say outcrop.{target})"
-                    )
-                    continue
-                while target and target not in known:
-                    target = target.rpartition(".")[0]
-                if target and target != name:
-                    found.append(Import(name, target, path, line))
+            yield name, path, node.lineno, targets
+
+
+def imports(root: Path) -> tuple[list[Import], list[str]]:
+    """The project-internal imports of every module, and the bare-name imports as errors."""
+    known = modules(root)
+    found: list[Import] = []
+    errors: list[str] = []
+    for name, path, line, targets in _statements(root):
+        for target in targets:
+            if target.split(".")[0] in BARE:
+                errors.append(
+                    f"{_where(root, path, line)}: {name} imports {target} without the "
+                    f"outcrop namespace (say outcrop.{target})"
+                )
+                continue
+            while target and target not in known:
+                target = target.rpartition(".")[0]
+            if target and target != name:
+                found.append(Import(name, target, path, line))
     return found, errors
 
 
@@ -139,10 +148,6 @@ def layer(name: str) -> tuple[int, str, str]:
     return best[1], best[0], best[2]
 
 
-def _is_shared(name: str) -> bool:
-    return name in SHARED
-
-
 def violations(root: Path) -> list[str]:
     """One line per import against the layering, naming the file, the line and the rule."""
     found, errors = imports(root)
@@ -152,15 +157,13 @@ def violations(root: Path) -> list[str]:
         where = f"{_where(root, imp.path, imp.line)}: {imp.importer} imports {imp.target}"
         if rank_b > rank_a:
             errors.append(f"{where}: {what_a} may not import {what_b} (imports go left to right)")
-        elif prefix_a == SIM and prefix_b == "outcrop.flight" and not _is_shared(imp.target):
+        elif prefix_a == SIM and prefix_b == "outcrop.flight" and imp.target not in SHARED:
             errors.append(
                 f"{where}: the simulator may import only {', '.join(SHARED[1:])} of the runtime"
             )
         elif prefix_a == "outcrop.flight" and prefix_b == SIM:
             errors.append(f"{where}: the flight runtime may not import the simulator")
-        elif _is_shared(imp.importer) and prefix_b == "outcrop.flight" and not _is_shared(
-            imp.target
-        ):
+        elif imp.importer in SHARED and prefix_b == "outcrop.flight" and imp.target not in SHARED:
             errors.append(
                 f"{where}: {imp.importer} is shared with the simulator and may import no other "
                 "runtime module"
@@ -222,30 +225,23 @@ def _walk(component: list[str], graph: dict[str, set[str]]) -> list[str]:
                     walk = [v]
                     while walk[-1] != start:
                         walk.append(previous[walk[-1]])
-                    return [start, *reversed(walk[:-1]), start] if v != start else [start, start]
+                    return [start, *reversed(walk[:-1]), start]
                 if w not in previous:
                     previous[w] = v
                     nxt.append(w)
         frontier = nxt
-    return [*component, start]
+    raise ValueError(f"{component} is not strongly connected")
 
 
 def adapter_violations(root: Path) -> list[str]:
     """One line per import of an :data:`ADAPTERS` library outside its adapter modules."""
     errors: list[str] = []
-    for name, path in modules(root).items():
-        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
-            if isinstance(node, ast.Import):
-                targets = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
-                targets = [node.module]
-            else:
-                continue
-            for library in {target.split(".")[0] for target in targets} & set(ADAPTERS):
-                if name not in ADAPTERS[library]:
-                    allowed = ", ".join(ADAPTERS[library]) or "no module yet"
-                    errors.append(
-                        f"{_where(root, path, node.lineno)}: {name} imports {library}, which "
-                        f"only its adapter modules import ({allowed})"
-                    )
+    for name, path, line, targets in _statements(root):
+        for library in sorted({target.split(".")[0] for target in targets} & set(ADAPTERS)):
+            if name not in ADAPTERS[library]:
+                allowed = ", ".join(ADAPTERS[library]) or "no module yet"
+                errors.append(
+                    f"{_where(root, path, line)}: {name} imports {library}, which "
+                    f"only its adapter modules import ({allowed})"
+                )
     return errors
