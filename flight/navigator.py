@@ -26,6 +26,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.path_follower import PathFollower
@@ -133,10 +134,35 @@ class Navigator:
         """The live map's obstacle boxes."""
         return self.map.extractor
 
+    def warm_up(self) -> None:
+        """Compile the kernels of fusing, planning and following before the flight.
+
+        numba compiles each kernel on its first call (seconds with a cold cache): inside a
+        control tick that stalls the loop until the set-point watchdog cuts the stream.  A
+        throwaway navigator of the same sensor and parameters fuses one frame of a wall
+        2 m ahead and flies a few ticks toward a goal past it; this navigator's map, path
+        and counts are untouched, and no simulated time passes.
+        """
+        look = None if self._look is None else self._look.config
+        other = Navigator(
+            [-5.0, -5.0, 0.0], [10.0, 5.0, 5.0], self.sensor, self.config, self.planner, look
+        )
+        intr = self.sensor.intrinsics
+        wall_m = min(max(2.0, 1.5 * self.sensor.min_range_m), 0.9 * self.sensor.max_range_m)
+        position, dt_s = np.array([0.0, 0.0, 2.0]), 0.05
+        cam2world = body_to_world(position, 0.0, 0.0, 0.0) @ FORWARD_CAM2BODY  # facing east
+        depth = np.full((intr.height, intr.width), wall_m, dtype=np.float32)
+        other.fuse(DepthFrame(depth, intr, cam2world, 0.0, self.sensor.name))
+        other.set_goal([8.0, 0.0, 2.0])
+        for tick in range(3):
+            other.update(tick * dt_s, position, np.zeros(3), 0.0, dt_s)
+
     # ------------------------------------------------------------------ plan → act
     def set_goal(self, goal_W: ArrayLike) -> None:
         """Fly to ``goal_W`` next (the path is replanned at the next update)."""
-        self.goal_W = np.asarray(goal_W, dtype=np.float64).reshape(3)
+        # an array of its own: a read-only one (a mission's waypoint) would be another type
+        # to numba's kernels, compiled in flight on first use
+        self.goal_W = np.array(goal_W, dtype=np.float64).reshape(3)
         self._follower.clear()
 
     def brake(self) -> None:
@@ -154,6 +180,7 @@ class Navigator:
         """Replan if needed, then the set point for the next ``dt_s`` seconds."""
         if self.goal_W is None:
             raise RuntimeError("Navigator.update before set_goal")
+        position_W = np.array(position_W, dtype=np.float64)  # its own, as the goal (set_goal)
         plan = self._maybe_replan(now_s, position_W)
         if len(self.path_W) < 2:
             yaw = self._follower.scan(now_s, yaw_rad)

@@ -183,6 +183,8 @@ class _Run:
 
     async def _take_off(self) -> VehicleTelemetry | None:
         cfg, v = self.cfg, self.vehicle
+        self._say("compiling the map and planner kernels (long only on a cold numba cache)")
+        self.nav.warm_up()  # before take-off, so that no control tick waits for a compiler
         self._say("waiting for the vehicle to be healthy")
         await v.wait_healthy(cfg.health_timeout_s)
         state = await v.telemetry()

@@ -140,6 +140,9 @@ class SidestepNavigator:
         self._v_ref = 0.0
 
     # ------------------------------------------------------------------ sense
+    def warm_up(self) -> None:
+        """Nothing to compile before the flight: the reactive mode reads ranges with NumPy."""
+
     def fuse(self, frame: DepthFrame) -> None:
         """Keep the beam's reading: the nearest valid pixel [m]; none (NaN, 0) is clear."""
         valid = frame.depth_m[frame.valid_mask()]

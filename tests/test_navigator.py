@@ -37,6 +37,23 @@ def test_wide_and_narrow_sensors() -> None:
     assert SENSORS["teraranger-evo-64px"].intrinsics.width == 8
 
 
+def test_warm_up_leaves_the_navigator_as_it_was() -> None:
+    for model in ("realsense-d435", "teraranger-evo-64px"):
+        warmed, fresh = navigator(model), navigator(model)
+        warmed.warm_up()
+        assert warmed.occupancy.n_leaves == 0 and warmed.extractor.n_boxes == 0
+        assert len(warmed.path_W) == 0 and warmed.n_plans == 0 and warmed.n_nods == 0
+        commands = []
+        for nav in (warmed, fresh):
+            nav.fuse(wall_frame(4.0, model))
+            nav.set_goal([10.0, 0.0, 2.0])
+            commands.append(nav.update(0.0, HERE, np.zeros(3), 0.0, 0.05))
+        np.testing.assert_array_equal(warmed.path_W, fresh.path_W)
+        np.testing.assert_array_equal(commands[0].position_W, commands[1].position_W)
+        assert commands[0].plan is not None and commands[1].plan is not None
+        assert commands[0].plan.status == commands[1].plan.status
+
+
 def test_plans_around_a_wall_it_sees_and_speeds_up_along_the_path() -> None:
     nav = navigator()
     nav.fuse(wall_frame(4.0))
