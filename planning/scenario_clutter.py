@@ -2,7 +2,8 @@
 :mod:`outcrop.planning.scenarios`.
 
 The layouts of published tests: the thesis's 2-D and 3-D layouts (``thesis-2d``,
-``thesis-3d``) and the random-pillar forests of EGO-Planner (``forest``, ``dense-forest``).
+``thesis-3d``) and the random-pillar forests of EGO-Planner (``forest``, ``forest-dense``,
+``dense-forest``).
 Each family draws one scene from the generator it is given; the promises every scene keeps
 are in :mod:`outcrop.planning.scenarios`.
 """
@@ -26,7 +27,7 @@ from outcrop.planning.scenario_shapes import (
     sphere,
 )
 
-__all__ = ["dense_forest", "forest", "thesis_2d", "thesis_3d"]
+__all__ = ["dense_forest", "forest", "forest_dense", "thesis_2d", "thesis_3d"]
 
 
 def _random_prism(
@@ -110,16 +111,17 @@ def thesis_3d(rng: np.random.Generator) -> Layout:
     )
 
 
-def forest(rng: np.random.Generator) -> Layout:
-    """EGO-Planner-style forest: 30 pillars in a 50 × 50 × 10 m box.
+def forest(rng: np.random.Generator, n_pillars: int = 30) -> Layout:
+    """EGO-Planner-style forest: ``n_pillars`` (30) pillars in a 50 × 50 × 10 m box.
 
     Pillars: vertical cylinders standing on the floor, radius 0.3–0.8 m, height 3–7 m,
     ≥ 1 m apart surface to surface, centres in x ∈ [4, 46] m; 3–5 of them are placed
     within (radius + 0.5) m of the straight line. Start (1.5, y_s, z_s), goal
     (48.5, y_g, z_g), y_s ∈ [15, 35], |y_g − y_s| ≤ 6, z ∈ [1.5, 2] m. Flying over every
-    pillar (z ≥ 7.95 m, ceiling 10 m) always works: solvable by design.
+    pillar (z ≥ 7.95 m, ceiling 10 m) always works: solvable by design, however many.
+    Pillars are placed by darts, 50 per pillar.
     """
-    n_pillars, gap_m, side_m = 30, 1.0, 50.0
+    gap_m, side_m = 1.0, 50.0
     y_s = rng.uniform(15.0, 35.0)
     y_g = float(np.clip(y_s + rng.uniform(-6.0, 6.0), 10.0, 40.0))
     start = np.array([1.5, y_s, rng.uniform(1.5, 2.0)])
@@ -140,7 +142,7 @@ def forest(rng: np.random.Generator) -> Layout:
             xy = np.array([rng.uniform(4.0, side_m - 4.0), rng.uniform(0.8, side_m - 0.8)])
         if is_separated(xy, r, disks, gap_m):
             disks.append((float(xy[0]), float(xy[1]), r))
-    if len(disks) < n_pillars:  # pragma: no cover - 1500 darts for 30 sparse pillars
+    if len(disks) < n_pillars:  # pragma: no cover - the pillars cover < 15 % of the floor
         raise RuntimeError(f"forest: placed only {len(disks)} of {n_pillars} pillars")
     obstacles = []
     for x, y, r in disks:
@@ -153,6 +155,19 @@ def forest(rng: np.random.Generator) -> Layout:
         goal=(float(goal[0]), float(goal[1]), float(goal[2])),
         obstacles=obstacles,
     )
+
+
+def forest_dense(rng: np.random.Generator) -> Layout:
+    """:func:`forest` three times as dense: 90 pillars in the same 50 × 50 × 10 m box.
+
+    Every range and promise is the forest's: pillars ≥ 1 m apart surface to surface (the
+    90 disks, each with its 1 m margin, cover about 15 % of the floor, so 4500 darts place
+    them with room to spare), at most 7 m high under a 10 m ceiling. A gap of 1 m is too
+    narrow for the vehicle, and many gaps are; flying over every pillar (z ≥ 7.95 m)
+    always works: solvable by design. Unlike ``dense-forest`` (floor-to-ceiling pillars
+    on a lattice whose every gap is passable) the way may have to go over.
+    """
+    return forest(rng, n_pillars=90)
 
 
 def dense_forest(rng: np.random.Generator) -> Layout:
