@@ -8,7 +8,8 @@ with ``center``, ``radius``). Coordinates are world ENU metres (x east, y north,
 rounded to 0.1 mm; every number is a plain Python ``float`` so the dict is
 JSON-serialisable as it is.
 
-Every scene keeps these promises, by construction rather than by checking afterwards:
+Every scene of ``FAMILIES`` keeps these promises, by construction rather than by checking
+afterwards (``FLIGHT_ONLY_FAMILIES`` bring the goal closer, see there):
 
 - start and goal are at least ``VEHICLE_RADIUS_M + ENDPOINT_CLEARANCE_M`` (1.35 m) from
   every obstacle surface and at least ``ENDPOINT_CLEARANCE_M`` (1.0 m) inside the bounds;
@@ -22,7 +23,9 @@ project is built from (SEED.md §2: "5 obstacles organised to block as much as p
 the straight line between start and goal"); ``forest`` follows the random-pillar forests of
 EGO-Planner (Zhou et al., "EGO-Planner: An ESDF-free Gradient-based Local Planner for
 Quadrotors", RA-L 2021); the others are the classic traps of potential-field planners
-(a U-shaped pocket, a window, a goal beside an obstacle) and a primitive outcrop face.
+(a U-shaped pocket, a window, a goal beside an obstacle) and a primitive outcrop face;
+``tall-face``, ``forest-dense`` and ``standoff`` are in
+:mod:`outcrop.planning.scenario_faces` and :mod:`outcrop.planning.scenario_clutter`.
 
 Examples
 --------
@@ -43,7 +46,21 @@ from typing import Any, Final
 
 import numpy as np
 
-from outcrop.planning.scenario_clutter import dense_forest, forest, thesis_2d, thesis_3d
+from outcrop.planning.scenario_clutter import (
+    dense_forest,
+    forest,
+    forest_dense,
+    thesis_2d,
+    thesis_3d,
+)
+from outcrop.planning.scenario_faces import (
+    buttress_row,
+    face_wall,
+    foot_boulders,
+    overhang_over_line,
+    standoff,
+    tall_face,
+)
 from outcrop.planning.scenario_shapes import (
     Layout,
     Obstacle,
@@ -54,12 +71,12 @@ from outcrop.planning.scenario_shapes import (
     is_separated,
     mm,
     rounded,
-    sphere,
 )
 
 __all__ = [
     "ENDPOINT_CLEARANCE_M",
     "FAMILIES",
+    "FLIGHT_ONLY_FAMILIES",
     "PATH_CLEARANCE_M",
     "VEHICLE_RADIUS_M",
     "generate",
@@ -84,8 +101,14 @@ FAMILIES: Final[tuple[str, ...]] = (
     "window",
     "goal-beside-obstacle",
     "outcrop",
+    "tall-face",
+    "forest-dense",
 )
 """Names of the scene families, in the order they are documented."""
+FLIGHT_ONLY_FAMILIES: Final[tuple[str, ...]] = ("standoff",)
+"""Families whose goal is closer to the rock than the promised 1.35 m (``standoff``:
+0.6–1.0 m, :mod:`outcrop.planning.scenario_faces`): :func:`generate` makes them, the
+planner bench, planning every family with its clearance of 0.5 m, leaves them out."""
 
 
 def generate(family: str, seed: int) -> dict[str, Any]:
@@ -94,7 +117,7 @@ def generate(family: str, seed: int) -> dict[str, Any]:
     Parameters
     ----------
     family : str
-        One of ``FAMILIES``.
+        One of ``FAMILIES`` or ``FLIGHT_ONLY_FAMILIES``.
     seed : int
         Non-negative seed. The same ``(family, seed)`` always gives an identical dict; the
         family name is mixed into the seed, so families do not share random streams.
@@ -108,13 +131,12 @@ def generate(family: str, seed: int) -> dict[str, Any]:
     Raises
     ------
     ValueError
-        If ``family`` is not one of ``FAMILIES`` (the message lists them) or ``seed`` is not
-        a non-negative integer.
+        If ``family`` is not one of ``FAMILIES`` or ``FLIGHT_ONLY_FAMILIES`` (the message
+        lists them) or ``seed`` is not a non-negative integer.
     """
     if family not in _GENERATORS:
-        raise ValueError(
-            f"unknown scene family {family!r}; valid families are: {', '.join(FAMILIES)}"
-        )
+        valid = ", ".join(FAMILIES + FLIGHT_ONLY_FAMILIES)
+        raise ValueError(f"unknown scene family {family!r}; valid families are: {valid}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     rng = np.random.default_rng([int(seed), zlib.crc32(family.encode("utf-8"))])
@@ -298,51 +320,19 @@ def _outcrop(rng: np.random.Generator) -> Layout:
     def line_y(x_m: float) -> float:
         return float(start[1] + (goal[1] - start[1]) * x_m / length_m)
 
-    # The face: consecutive segments from x = -3 to x = L + 3, overlapping by 0.6 m.
-    obstacles: list[Obstacle] = []
-    face_heights: list[tuple[float, float, float]] = []  # (x from, x to, height) [m]
-    x_a, thick_m = -3.0, 2.5
-    while x_a < length_m + 3.0:
-        x_b = min(x_a + rng.uniform(5.0, 9.0), length_m + 3.0)
-        h = mm(rng.uniform(9.0, 13.0))
-        front_y = rng.uniform(-0.3, 0.3)
-        seg_len = x_b - x_a + 0.6
-        center = (0.5 * (x_a + x_b), front_y - 0.5 * thick_m, 0.5 * h)
-        obstacles.append(box(center, (seg_len, thick_m, h), rng.uniform(-2.0, 2.0)))
-        face_heights.append((x_a - 0.3, x_b + 0.3, h))
-        x_a = x_b
+    face = face_wall(rng, -3.0, length_m + 3.0, lambda: mm(rng.uniform(9.0, 13.0)))
 
-    def face_height(x_from: float, x_to: float) -> float:
-        return min(h for a, b, h in face_heights if b > x_from and a < x_to)
+    def buttress_height(x_m: float) -> float:
+        return mm(min(rng.uniform(4.0, 9.0), face.height_between(x_m - 2.0, x_m + 2.0)))
 
-    # Buttresses across the flight line, one per slot of [0.2 L, 0.8 L].
+    obstacles = list(face.segments)
     n_buttress = int(rng.integers(2, 4))
-    edges = np.linspace(0.2 * length_m, 0.8 * length_m, n_buttress + 1)
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        x_root = rng.uniform(a + 0.2 * (b - a), b - 0.2 * (b - a))
-        tilt = math.radians(rng.uniform(-20.0, 20.0))
-        reach_m = (line_y(x_root) + rng.uniform(1.2, 2.5)) / math.cos(tilt)
-        out = np.array([-math.sin(tilt), math.cos(tilt)])  # from the face outward
-        cx, cy = np.array([x_root, 0.0]) + 0.5 * (reach_m - 1.0) * out
-        h = mm(min(rng.uniform(4.0, 9.0), face_height(x_root - 2.0, x_root + 2.0)))
-        size = (reach_m + 1.0, rng.uniform(1.5, 3.0), h)  # 1 m of it inside the face
-        obstacles.append(box((cx, cy, 0.5 * h), size, 90.0 + math.degrees(tilt)))
-
-    # The overhang, high on the face, jutting out over the line.
-    x_o, len_o = rng.uniform(0.3 * length_m, 0.7 * length_m), rng.uniform(4.0, 8.0)
-    top_m = face_height(x_o - 0.5 * len_o, x_o + 0.5 * len_o) - rng.uniform(0.5, 1.5)
-    thick_o = rng.uniform(1.0, 2.0)
-    jut_m = line_y(x_o) + rng.uniform(0.5, 2.0)
-    obstacles.append(
-        box((x_o, 0.5 * (jut_m - 1.0), top_m - 0.5 * thick_o), (len_o, jut_m + 1.0, thick_o))
+    obstacles += buttress_row(
+        rng, n_buttress, 0.2 * length_m, 0.8 * length_m, line_y, buttress_height
     )
-
-    # Boulders at the foot of the face.
-    for _ in range(int(rng.integers(3, 7))):
-        r = mm(rng.uniform(0.8, 1.8))
-        x = rng.uniform(0.2 * length_m + r, 0.8 * length_m - r)
-        y = rng.uniform(0.3, line_y(x) + 0.3)
-        obstacles.append(sphere((x, y, r), r))  # resting on the ground
+    obstacles.append(overhang_over_line(rng, 0.3 * length_m, 0.7 * length_m, face, line_y))
+    n_boulders = int(rng.integers(3, 7))
+    obstacles += foot_boulders(rng, n_boulders, 0.2 * length_m, 0.8 * length_m, line_y)
 
     lo, hi = aabb(obstacles)
     return Layout(
@@ -363,4 +353,7 @@ _GENERATORS: Final[dict[str, Callable[[np.random.Generator], Layout]]] = {
     "window": _window,
     "goal-beside-obstacle": _goal_beside_obstacle,
     "outcrop": _outcrop,
+    "tall-face": tall_face,
+    "forest-dense": forest_dense,
+    "standoff": standoff,
 }

@@ -26,7 +26,7 @@ from outcrop.planning.scenarios import (
 SEEDS = range(5)
 PATH_CENTRE_CLEARANCE_M = VEHICLE_RADIUS_M + PATH_CLEARANCE_M  # 0.95 m
 ENDPOINT_CENTRE_CLEARANCE_M = VEHICLE_RADIUS_M + ENDPOINT_CLEARANCE_M  # 1.35 m
-BLOCKED_BY_DESIGN = ("thesis-2d", "thesis-3d", "u-trap", "window", "outcrop")
+BLOCKED_BY_DESIGN = ("thesis-2d", "thesis-3d", "u-trap", "window", "outcrop", "tall-face")
 
 
 def surface_distance(obstacle: dict, points: np.ndarray) -> np.ndarray:
@@ -112,7 +112,7 @@ def segment_clearance(scene: dict, step_m: float = 0.02) -> float:
 # ----------------------------------------------------------------------------------------
 
 
-def test_families_are_the_documented_eight_in_order() -> None:
+def test_families_are_the_documented_ten_in_order() -> None:
     assert FAMILIES == (
         "thesis-2d",
         "thesis-3d",
@@ -122,6 +122,8 @@ def test_families_are_the_documented_eight_in_order() -> None:
         "window",
         "goal-beside-obstacle",
         "outcrop",
+        "tall-face",
+        "forest-dense",
     )
 
 
@@ -158,7 +160,7 @@ def test_scene_has_the_scene_file_keys_and_is_json(family: str) -> None:
     for ob in scene["obstacles"]:
         assert set(ob) == keys[ob["type"]]
     assert json.loads(json.dumps(scene)) == scene
-    assert 1 <= len(scene["obstacles"]) <= 80
+    assert 1 <= len(scene["obstacles"]) <= 90
 
 
 @pytest.mark.parametrize("family", FAMILIES)
