@@ -3,6 +3,7 @@ recording, ARCHITECTURE.md "flight summary"), and the measurements the benchmark
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,10 +25,34 @@ class FlightResult:
     fallbacks: int = 0
     failsafes: list[dict] = field(default_factory=list)
     recording: str | None = None
+    goal_error_m: float | None = None
+    clearance_m: float | None = None
+    clearance_floor_m: float | None = None
+    time_below_clearance_s: float = 0.0
+    low_clearance_legs: int = 0
+    abandoned_plans: int = 0
     latencies_s: list[float] = field(default_factory=list)
     plan_ms: list[float] = field(default_factory=list)
+    tick_ms: list[float] = field(default_factory=list)
+    """Wall-clock work of each control tick (read, fuse, decide, send) [ms]."""
+    tick_period_ms: list[float] = field(default_factory=list)
+    """Wall-clock time between set points [ms] (real-time flights only)."""
     legs_W: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
     track_W: list[NDArray[np.float64]] = field(default_factory=list)
+    track_clearance_m: list[float] = field(default_factory=list)
+    """The clearance the path flown at each tick was planned with [m] (NaN: none)."""
+    track_true_clearance_m: list[float] = field(default_factory=list)
+    """The clearance at each tick: the world's (simulated) or the final map's [m]."""
+
+    def record_clearance(
+        self, clearance_m: NDArray[np.float64], wanted_m: float, dt_s: float
+    ) -> None:
+        """The clearance at every tick of the track (``dt_s`` apart) [m]: its smallest, and
+        the time spent below ``wanted_m`` (by more than 1 cm)."""
+        self.track_true_clearance_m = clearance_m.tolist()
+        d = float(np.min(clearance_m))
+        self.min_clearance_m = d if math.isfinite(d) else None  # nothing to be near
+        self.time_below_clearance_s = float(np.count_nonzero(clearance_m < wanted_m - 0.01)) * dt_s
 
     def to_json(self) -> dict:
         return {
@@ -35,11 +60,33 @@ class FlightResult:
             "reason": self.reason,
             "time_s": round(self.time_s, 2),
             "distance_m": round(self.distance_m, 2),
-            "min_clearance_m": None
-            if self.min_clearance_m is None
-            else round(self.min_clearance_m, 3),
+            "min_clearance_m": _round(self.min_clearance_m, 3),
             "replans": self.replans,
             "fallbacks": self.fallbacks,
             "failsafes": self.failsafes,
             "recording": self.recording,
+            "goal_error_m": _round(self.goal_error_m, 3),
+            "clearance_m": self.clearance_m,
+            "clearance_floor_m": self.clearance_floor_m,
+            "time_below_clearance_s": round(self.time_below_clearance_s, 2),
+            "low_clearance_legs": self.low_clearance_legs,
+            "abandoned_plans": self.abandoned_plans,
+            "tick_ms": _spread(self.tick_ms),
+            "tick_period_ms": _spread(self.tick_period_ms),
         }
+
+
+def _round(value: float | None, digits: int) -> float | None:
+    return None if value is None else round(value, digits)
+
+
+def _spread(values_ms: list[float]) -> dict | None:
+    """Median, 99th percentile and largest of some durations [ms]; None if there are none."""
+    if not values_ms:
+        return None
+    v = np.asarray(values_ms)
+    return {
+        "p50": round(float(np.median(v)), 2),
+        "p99": round(float(np.percentile(v, 99)), 2),
+        "max": round(float(v.max()), 2),
+    }

@@ -6,6 +6,7 @@ A mission file is JSON (world ENU metres)::
      "return_home": true,
      "strategy": "planner",
      "cruise_speed_m_s": 2.0,
+     "clearance_m": 0.5, "min_clearance_m": 0.2,
      "sidestep": {"safety_distance_m": 1.0, "step_m": 3.5, "side": "left"}}
 
 - ``waypoints`` (required): one or more points, flown in order;
@@ -14,6 +15,10 @@ A mission file is JSON (world ENU metres)::
 - ``strategy``: ``"planner"`` (default: map, plan and replan) or ``"sidestep"`` (the
   thesis's reactive mode for a single-beam rangefinder, ``outcrop.flight.sidestep``);
 - ``cruise_speed_m_s`` (default 2.0);
+- ``clearance_m``, ``min_clearance_m``: the clearance wanted from every obstacle surface
+  beyond the vehicle radius, and the floor the planner may go down to where the wanted
+  one fits nowhere [m] (``outcrop fly``'s ``--clearance-m`` and ``--min-clearance-m``
+  override them; defaults 0.5 and 0.2);
 - ``sidestep``: the reactive mode's safety distance, sidestep length and side.
 
 Unknown keys are an error that names the key.
@@ -75,6 +80,8 @@ class Mission:
     strategy: str = "planner"
     cruise_speed_m_s: float = 2.0
     sidestep: SidestepConfig = field(default_factory=SidestepConfig)
+    clearance_m: float | None = None
+    min_clearance_m: float | None = None
 
     def __post_init__(self) -> None:
         w = np.asarray(self.waypoints_W, dtype=np.float64)
@@ -91,6 +98,17 @@ class Mission:
         v = self.cruise_speed_m_s
         if not (math.isfinite(v) and 0 < v <= 10):
             raise MissionError(f"cruise_speed_m_s: expected a number in (0, 10], got {v!r}")
+        for name in ("clearance_m", "min_clearance_m"):
+            c = getattr(self, name)
+            if c is not None and not (math.isfinite(c) and 0 <= c <= 10):
+                raise MissionError(f"{name}: expected a number in [0, 10], got {c!r}")
+        if None not in (self.clearance_m, self.min_clearance_m):
+            assert self.clearance_m is not None and self.min_clearance_m is not None
+            if self.min_clearance_m > self.clearance_m:
+                raise MissionError(
+                    f"min_clearance_m {self.min_clearance_m:g} is above clearance_m "
+                    f"{self.clearance_m:g}: the floor must not be above the wanted clearance"
+                )
         w.flags.writeable = False
         object.__setattr__(self, "waypoints_W", w)
 
@@ -108,7 +126,10 @@ class Mission:
         return np.vstack([self.waypoints_W, home])
 
 
-_KEYS = {"waypoints", "return_home", "strategy", "cruise_speed_m_s", "sidestep"}
+_KEYS = {
+    "waypoints", "return_home", "strategy", "cruise_speed_m_s", "sidestep", "clearance_m",
+    "min_clearance_m",
+}  # fmt: skip
 _SIDESTEP_KEYS = {"safety_distance_m", "step_m", "side"}
 
 
@@ -152,12 +173,17 @@ def mission_from_dict(data: Any) -> Mission:
     speed = data.get("cruise_speed_m_s", 2.0)
     if not _is_number(speed):
         raise MissionError(f"cruise_speed_m_s: expected a number, got {speed!r}")
+    clearances = [data.get(k) for k in ("clearance_m", "min_clearance_m")]
+    for name, value in zip(("clearance_m", "min_clearance_m"), clearances, strict=True):
+        if value is not None and not _is_number(value):
+            raise MissionError(f"{name}: expected a number, got {value!r}")
     return Mission(
         np.array(raw, dtype=np.float64).reshape(-1, 3),
         return_home,
         str(data.get("strategy", "planner")),
         float(speed),
         SidestepConfig(**side),
+        *(None if c is None else float(c) for c in clearances),
     )
 
 

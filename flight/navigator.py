@@ -14,13 +14,16 @@ boxes within ``local_radius_m`` of the vehicle) when
 
 at most every ``min_replan_interval_s`` (10 Hz by default) unless the path is blocked.
 
-The set point runs along the path (``outcrop.flight.path_follower``).
+Planning runs beside the control tick (``outcrop.flight.plan_worker``, one plan at a time,
+abandoned at ``plan_deadline_s``) on a snapshot of the boxes (``outcrop.flight.replan``:
+the wanted clearance where it fits, down to the floor where it does not).  Meanwhile the
+set point runs on along the current path (``outcrop.flight.path_follower``), holding short
+of where the newest map blocks it.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -30,18 +33,19 @@ from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.path_follower import PathFollower
-from outcrop.flight.path_track import arc_lengths, level
-from outcrop.flight.strategy import Command, PlanEvent
+from outcrop.flight.replanner import Replanner
+from outcrop.flight.strategy import Command
 from outcrop.flight.vertical_look import LookConfig, VerticalLook
 from outcrop.mapping.extract import ObstacleExtractor
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.perception.frame import DepthFrame, SensorModel
-from outcrop.planning.box_geometry import BoxGeometry, BoxProblem
-from outcrop.planning.field import SigmoidField, segments_clear
-from outcrop.planning.planner import PlannerConfig, PlanOutcome, build_field, plan_scene
-from outcrop.planning.result import PlanStatus
+from outcrop.planning.planner import PlannerConfig
 
 __all__ = ["Navigator"]
+
+# at rest at the end of a path to a stand-in for the goal (the goal is too close to rock)
+_PARKED_M, _PARKED_M_S, _PARKED_S = 0.3, 0.2, 2.0
+_HOLD_M_S = 0.3  # slower than this, the vehicle may hold while a first plan is made
 
 
 class Navigator:
@@ -85,8 +89,10 @@ class Navigator:
             else cfg.cruise_speed_m_s
         )
         """The speed flown where nothing else limits it [m/s]."""
+        self.floor_m = min(cfg.min_clearance_m, self.clearance_m)
+        """The least clearance a path may be planned with where the wanted one fits nowhere [m]."""
         self.planner = replace(planner or PlannerConfig(), clearance_m=self.clearance_m)
-        self._around_planner = replace(  # a cheap try: if it fails, over or under
+        around = replace(  # a cheap try: if it fails, over or under
             self.planner,
             fallback_restarts=1,
             ompl=replace(self.planner.ompl, max_checks=cfg.around_checks),
@@ -108,21 +114,26 @@ class Navigator:
         self._follower = PathFollower(
             cfg, sensor, self.cruise_speed_m_s, self.is_narrow, self.map, self._look
         )
-        self.goal_W: NDArray[np.float64] | None = None
-        self._path_clearance_m = self.clearance_m
-        self._last_plan_s = -math.inf
-        self._map_changed = False
-        self._field: SigmoidField | None = None
-        self._problem: BoxProblem | None = None
-        self._flat: tuple[BoxProblem, SigmoidField] | None = None
-        self.n_plans = 0
-        self.n_fallbacks = 0
+        self._plans = Replanner(
+            cfg,
+            self.bounds_min_W,
+            self.bounds_max_W,
+            self.clearance_m,
+            self.floor_m,
+            self.is_narrow,
+            self.planner,
+            around,
+            self.map,
+            self._follower,
+        )
+        self._parked_since_s: float | None = None
+        self._hold_W: NDArray[np.float64] | None = None  # where it waits for a first plan
 
     # ------------------------------------------------------------------ sense → map
     def fuse(self, frame: DepthFrame) -> None:
         """Fuse one frame into the live map (``outcrop.flight.live_map``)."""
         if self.map.fuse(frame):
-            self._map_changed = True
+            self._plans.map_changed = True
 
     @property
     def occupancy(self) -> OccupancyMap:
@@ -154,16 +165,70 @@ class Navigator:
         depth = np.full((intr.height, intr.width), wall_m, dtype=np.float32)
         other.fuse(DepthFrame(depth, intr, cam2world, 0.0, self.sensor.name))
         other.set_goal([8.0, 0.0, 2.0])
-        for tick in range(3):
+        for tick in range(3):  # plans run inline until a flight gives the clock
             other.update(tick * dt_s, position, np.zeros(3), 0.0, dt_s)
+
+    def use_clock(self, simulated: bool) -> None:
+        """Plan beside the control loop from now on, paced against the planner's wall-clock
+        time when mission time is ``simulated`` (``outcrop.flight.plan_worker``); until
+        then plans run inline, in the update that starts them."""
+        self._plans.worker.mode = "paced" if simulated else "thread"
+
+    def close(self) -> None:
+        """Stop planning (a plan still running finishes on its own)."""
+        self._plans.worker.close()
+
+    @property
+    def goal_W(self) -> NDArray[np.float64] | None:
+        """The goal flown to (None before ``set_goal``)."""
+        return self._plans.goal_W
+
+    @property
+    def goal_note(self) -> str | None:
+        """Why the path ends somewhere else than the goal (the map puts it too close to
+        rock), if it does."""
+        return self._plans.goal_note
+
+    @property
+    def n_plans(self) -> int:
+        return self._plans.n_plans
+
+    @property
+    def n_fallbacks(self) -> int:
+        return self._plans.n_fallbacks
+
+    @property
+    def n_abandoned(self) -> int:
+        """Plans abandoned at their deadline."""
+        return self._plans.worker.n_abandoned
+
+    @property
+    def planning_wait_s(self) -> float:
+        """Wall-clock time the ticks waited in lock-step for the planner to catch up with
+        simulated time [s] (pacing: not the ticks' own work)."""
+        return self._plans.worker.paced_wait_s
+
+    @property
+    def path_clearance_m(self) -> float:
+        """The clearance the path being flown keeps from the map [m] (NaN: no path)."""
+        return self._plans.path_clearance_m if len(self.path_W) >= 2 else math.nan
+
+    def unreachable(self, now_s: float) -> str | None:
+        """Why the goal cannot be reached: no plan kept the clearance floor for
+        ``unreachable_after_s``, or the vehicle has stopped at the closest point to a goal
+        that the map puts too close to rock; None while there is a way (or hope of one)."""
+        parked = self._parked_since_s
+        if parked is not None and now_s - parked >= _PARKED_S:
+            return f"{self.goal_note}; stopped there"
+        return self._plans.unreachable(now_s)
 
     # ------------------------------------------------------------------ plan → act
     def set_goal(self, goal_W: ArrayLike) -> None:
         """Fly to ``goal_W`` next (the path is replanned at the next update)."""
         # an array of its own: a read-only one (a mission's waypoint) would be another type
         # to numba's kernels, compiled in flight on first use
-        self.goal_W = np.array(goal_W, dtype=np.float64).reshape(3)
-        self._follower.clear()
+        self._plans.set_goal(np.array(goal_W, dtype=np.float64).reshape(3))
+        self._parked_since_s = None
 
     def brake(self) -> None:
         """Forget the reference speed (after braking the vehicle starts again from rest)."""
@@ -181,11 +246,30 @@ class Navigator:
         if self.goal_W is None:
             raise RuntimeError("Navigator.update before set_goal")
         position_W = np.array(position_W, dtype=np.float64)  # its own, as the goal (set_goal)
-        plan = self._maybe_replan(now_s, position_W)
+        plan = self._plans.step(now_s, position_W)
+        parked = (
+            self.goal_note is not None
+            and len(self.path_W) >= 2
+            and float(np.linalg.norm(self.path_W[-1] - position_W)) < _PARKED_M
+            and float(np.linalg.norm(velocity_W)) < _PARKED_M_S
+        )
+        if not parked:
+            self._parked_since_s = None
+        elif self._parked_since_s is None:
+            self._parked_since_s = now_s
         if len(self.path_W) < 2:
             yaw = self._follower.scan(now_s, yaw_rad)
-            return Command(position_W.copy(), np.zeros(3), yaw, False, plan)
-        geometry = None if self._problem is None else self._problem.geometry
+            # a first plan on its way, the vehicle nearly at rest: holding is safe
+            waiting = self._plans.worker.busy and self._plans.failing_since_s is None
+            if not waiting or float(np.linalg.norm(velocity_W)) > _HOLD_M_S:
+                self._hold_W = None
+                return Command(position_W.copy(), np.zeros(3), yaw, False, plan)
+            if self._hold_W is None:
+                self._hold_W = position_W.copy()
+            return Command(self._hold_W.copy(), np.zeros(3), yaw, True, plan)
+        self._hold_W = None
+        problem = self._plans.problem
+        geometry = None if problem is None else problem.geometry
         return self._follower.follow(now_s, position_W, velocity_W, yaw_rad, dt_s, geometry, plan)
 
     @property
@@ -201,159 +285,3 @@ class Navigator:
     def distance_to_goal(self, position_W: NDArray[np.float64]) -> float:
         assert self.goal_W is not None
         return float(np.linalg.norm(self.goal_W - position_W))
-
-    # ------------------------------------------------------------------ planning
-    def _local_field(
-        self, position_W: NDArray[np.float64], extrude: bool = False
-    ) -> tuple[BoxProblem, SigmoidField]:
-        """The planning problem and field of the boxes near the vehicle; ``extrude`` makes
-        every box span the bounds' whole height (plans that go around, never over or
-        under: what a sensor with a narrow vertical view can check)."""
-        assert self.goal_W is not None
-        cfg = self.config
-        lo, hi = self.map.local_boxes(
-            position_W,
-            cfg.local_radius_m,
-            self.bounds_min_W,
-            self.bounds_max_W,
-            extrude,
-            cfg.unseen_pad_m,
-        )
-        reach = cfg.vehicle_radius_m + self.clearance_m + 1.0
-        problem = BoxProblem(
-            self.bounds_min_W,
-            self.bounds_max_W,
-            position_W.copy(),
-            self.goal_W,
-            cfg.vehicle_radius_m,
-            BoxGeometry(lo, hi, reach),
-        )
-        return problem, build_field(problem, self.planner)
-
-    def _blocked(self, position_W: NDArray[np.float64]) -> bool:
-        """Does the rest of the path lose its clearance in the current map?"""
-        assert self._field is not None
-        rest = self._follower.rest_of_path(position_W)
-        need = self.config.vehicle_radius_m + self._path_clearance_m - self.planner.tolerance_m
-        return bool(len(rest) >= 2 and not np.all(segments_clear(self._field, rest, need)))
-
-    def _maybe_replan(self, now_s: float, position_W: NDArray[np.float64]) -> PlanEvent | None:
-        cfg = self.config
-        since = now_s - self._last_plan_s
-        trigger = None
-        if len(self.path_W) < 2:
-            trigger = "no path"
-        if self._map_changed or self._field is None:
-            self._problem, self._field = self._local_field(position_W)
-            self._flat = None  # built when a narrow sensor's replan first needs it
-            self._map_changed = False
-            if trigger is None and self._blocked(position_W):
-                trigger = "blocked"
-        if trigger is None and since >= cfg.refresh_s:
-            trigger = "refresh"
-        if trigger is None or (trigger == "no path" and since < cfg.min_replan_interval_s):
-            return None
-        return self._replan(now_s, position_W, trigger)
-
-    def _replan(self, now_s: float, position_W: NDArray[np.float64], trigger: str) -> PlanEvent:
-        assert self._problem is not None and self.goal_W is not None
-        cfg = self.config
-        t0 = time.perf_counter()
-        problem, outcome = self._plan_from(position_W)
-        clearance = self.clearance_m
-        if outcome.result.status == PlanStatus.START_IN_COLLISION:
-            # too close already (an obstacle seen late): leave with what clearance there is
-            d = problem.geometry.nearest_distance(position_W) - cfg.vehicle_radius_m
-            clearance = max(0.0, d - 0.1)
-            reduced = replace(self.planner, clearance_m=clearance)
-            outcome = plan_scene(problem, reduced, build_field(problem, reduced))
-        result = outcome.result
-        reason = result.reason
-        self._last_plan_s = now_s
-        self.n_plans += 1
-        if result.fallback is not None:
-            self.n_fallbacks += 1
-        path_W = result.path_W
-        keep = self.is_narrow and trigger == "refresh" and not self._shorter(position_W, path_W)
-        if outcome.is_success and keep:
-            # no better way: keep to the current one
-            path_W = self._follower.rest_of_path(position_W)
-            reason = "kept the current path (the new one is not shorter)"
-        elif outcome.is_success:
-            self._set_path(path_W, clearance)
-        elif (
-            result.status == PlanStatus.START_IN_COLLISION or not outcome.metrics.is_collision_free
-        ):
-            # even that failed: back away from the nearest obstacle, then plan again
-            self._set_path(self._escape_path(problem.geometry, position_W), 0.0)
-            reason = f"{reason or 'the path touches the map'}; backing away"
-        elif trigger == "blocked" or trigger == "no path":
-            self._follower.clear()  # the old path is unsafe: none until one is found
-        if result.is_exact and not outcome.is_success and reason is None:
-            reason = f"the path passes {outcome.metrics.min_clearance_m:.2f} m from the map"
-        return PlanEvent(
-            now_s,
-            position_W.copy(),
-            self.goal_W.copy(),
-            path_W,
-            result.status.value,
-            result.fallback,
-            (time.perf_counter() - t0) * 1e3,
-            reason,
-            trigger,
-        )
-
-    def _shorter(self, position_W: NDArray[np.float64], path_W: NDArray[np.float64]) -> bool:
-        """Is ``path_W`` shorter than the rest of the current path by ``switch_gain``?
-        (A refresh that found a way no shorter keeps the current one: switching between
-        equally good ways round an obstacle makes the vehicle dither.)"""
-        assert self.goal_W is not None
-        if len(self.path_W) < 2 or not np.allclose(self.path_W[-1], self.goal_W):
-            return True  # the current path does not go there (backing away)
-        current = arc_lengths(self._follower.rest_of_path(position_W))[-1]
-        return arc_lengths(path_W)[-1] < current * (1.0 - self.config.switch_gain)
-
-    def _plan_from(self, start_W: NDArray[np.float64]) -> tuple[BoxProblem, PlanOutcome]:
-        """Plan from ``start_W`` to the goal in the local map; a narrow sensor tries around
-        first (it barely sees above and below)."""
-        assert self._problem is not None and self._field is not None and self.goal_W is not None
-        problem = replace(self._problem, start_W=start_W.copy(), goal_W=self.goal_W)
-        if self.is_narrow:
-            if self._flat is None:
-                self._flat = self._local_field(self._problem.start_W, extrude=True)
-            flat, flat_field = self._flat
-            flat = replace(flat, start_W=start_W.copy(), goal_W=self.goal_W)
-            outcome = plan_scene(flat, self._around_planner, flat_field)
-            if outcome.is_success:
-                return problem, _level(outcome)
-        return problem, plan_scene(problem, self.planner, self._field)
-
-    def _escape_path(self, geometry: BoxGeometry, position_W: NDArray[np.float64]) -> NDArray:
-        """A short straight path directly away from the nearest box, to where the vehicle
-        keeps radius + clearance (the distance's gradient, by central differences)."""
-        cfg = self.config
-        h = 0.05
-        grad = np.array(
-            [
-                geometry.nearest_distance(position_W + h * e)
-                - geometry.nearest_distance(position_W - h * e)
-                for e in np.eye(3)
-            ]
-        )
-        n = float(np.linalg.norm(grad))
-        away = grad / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
-        need = cfg.vehicle_radius_m + self.clearance_m - geometry.nearest_distance(position_W)
-        target = np.clip(position_W + away * max(need, 0.2), self.bounds_min_W, self.bounds_max_W)
-        return np.vstack([position_W, target])
-
-    def _set_path(self, path_W: NDArray[np.float64], clearance_m: float) -> None:
-        self._follower.set_path(path_W)
-        self._path_clearance_m = clearance_m
-
-
-
-def _level(outcome: PlanOutcome) -> PlanOutcome:
-    """An around-only path (among boxes of full height, where any height is as good) at
-    the height running straight from its start to its goal: a narrow sensor sees little
-    above and below, so it should not climb or sink on the way."""
-    return replace(outcome, result=replace(outcome.result, path_W=level(outcome.result.path_W)))

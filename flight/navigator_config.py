@@ -56,7 +56,19 @@ class NavigatorConfig:
     around_checks : int
         Narrow sensors only: the OMPL budget (validity checks, one run) of the try at
         going around; a way round that is not found that cheaply (a wall across the whole
-        bounds) gives way to a plan over or under.
+        bounds) gives way to a plan over or under.  Also the budget of a plan at a
+        clearance above the floor (``outcrop.flight.replan``).
+    min_clearance_m : float
+        The clearance floor [m]: where no path keeps ``clearance_m`` (a narrow opening, a
+        goal at a photo stand-off) paths are planned with less, down to this, and flown at
+        ``low_clearance_speed_m_s`` where they pass closer than ``clearance_m``; where no
+        path keeps even this, the goal is unreachable.  0 ≤ floor ≤ ``clearance_m``.
+    low_clearance_speed_m_s : float
+        Speed where the path passes closer to the map than ``clearance_m`` [m/s].
+    plan_deadline_s : float
+        A plan not done this long after it was started is abandoned [s].
+    unreachable_after_s : float
+        The goal is unreachable once no plan has kept the floor for this long [s].
     """
 
     cruise_speed_m_s: float = 2.0
@@ -80,8 +92,20 @@ class NavigatorConfig:
     crawl_speed_m_s: float = 0.25
     unseen_pad_m: float = 0.4
     around_checks: int = 3000
+    min_clearance_m: float = 0.2
+    low_clearance_speed_m_s: float = 0.5
+    plan_deadline_s: float = 1.0
+    unreachable_after_s: float = 8.0
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
+            if name == "min_clearance_m":
+                continue
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        floor = self.min_clearance_m
+        if not (math.isfinite(floor) and 0.0 <= floor <= self.clearance_m):
+            raise ValueError(
+                f"min_clearance_m must be between 0 and clearance_m ({self.clearance_m:g}), "
+                f"got {floor!r}"
+            )

@@ -27,6 +27,8 @@ from outcrop.planning.box_geometry import BoxGeometry
 __all__ = ["PathFollower"]
 
 _GATE_STEP_M = 0.2  # spacing of the path samples searched for openings
+_HOLD_SHORT_M = 0.5  # how far short of a blocked stretch of path the vehicle stops
+_LOW_BEHIND_M = 0.3  # a low-clearance stretch is still slow just behind the reference
 
 
 class PathFollower:
@@ -66,23 +68,38 @@ class PathFollower:
         self._nod: Nod | None = None
         self.path_W = np.zeros((0, 3))
         self._s = np.zeros(0)
+        self._low_s = np.zeros(0)
+        self._hold_s: float | None = None
         self._s_ref = 0.0
         self._s_proj = 0.0
         self._v_ref = 0.0
         self._heading = 0.0
         self._unseen_W: NDArray[np.float64] | None = None
 
-    def set_path(self, path_W: NDArray[np.float64]) -> None:
-        """Follow ``path_W`` (N, 3) [m, world ENU] from its start."""
+    def set_path(
+        self, path_W: NDArray[np.float64], low_s: NDArray[np.float64] | None = None
+    ) -> None:
+        """Follow ``path_W`` (N, 3) [m, world ENU] from its start; ``low_s`` are the arc
+        lengths [m] along it where it passes closer to the map than the wanted clearance
+        (flown at ``low_clearance_speed_m_s``)."""
         self.path_W = path_W
         self._s = arc_lengths(path_W)
         self._s_ref = 0.0
         self._s_proj = 0.0
+        self._low_s = np.zeros(0) if low_s is None else np.sort(low_s)
+        self._hold_s = None
 
     def clear(self) -> None:
         """No path (until one is set)."""
         self.path_W = np.zeros((0, 3))
         self._s = np.zeros(0)
+        self._low_s = np.zeros(0)
+        self._hold_s = None
+
+    def hold_short(self, blocked_m: float | None) -> None:
+        """Stop short of ``blocked_m`` metres ahead along the rest of the path (where the
+        newest map blocks it, while a new plan is made); None: no need."""
+        self._hold_s = None if blocked_m is None else self._s_proj + blocked_m - _HOLD_SHORT_M
 
     def brake(self) -> None:
         """Forget the reference speed (after braking the vehicle starts again from rest)."""
@@ -109,6 +126,12 @@ class PathFollower:
         # turns ahead: v_i <= sqrt(a_lat / curvature_i), reachable by braking from here
         turns = turn_speed_limit(self.path_W, self._s, self._s_ref, a, cfg.lateral_accel_m_s2)
         limit = min(limit, turns)
+        ahead = self._low_s[self._low_s >= self._s_ref - _LOW_BEHIND_M]
+        if len(ahead):  # slow where the path passes closer than the wanted clearance
+            slow = cfg.low_clearance_speed_m_s
+            limit = min(limit, math.sqrt(slow**2 + 2.0 * a * max(ahead[0] - self._s_ref, 0.0)))
+        if self._hold_s is not None:
+            limit = min(limit, math.sqrt(2.0 * a * max(self._hold_s - self._s_ref, 0.0)))
         if self.is_narrow:  # only as fast as the seen-free path ahead allows stopping
             seen = self._seen_free_ahead_m()
             limit = min(limit, max(cfg.crawl_speed_m_s, math.sqrt(2.0 * a * max(seen - 0.5, 0.0))))
@@ -184,7 +207,12 @@ class PathFollower:
         self._gate = self._next_gate(geometry) if self.is_narrow else None
         limit = self._speed_limit(yaw_rad)
         self._v_ref = min(limit, self._v_ref + cfg.accel_m_s2 * dt_s)
-        self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + cfg.lead_m, self._s[-1])
+        end = (
+            self._s[-1]
+            if self._hold_s is None
+            else max(self._s_proj, min(self._hold_s, self._s[-1]))
+        )
+        self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + cfg.lead_m, end)
         target = self._point_at(self._s_ref)
         if (
             self._gate is not None

@@ -22,16 +22,16 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.mission import Mission
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
-from outcrop.flight.strategy import Command, Strategy
-from outcrop.flight.supervisor import Supervisor, SupervisorConfig, Verdict
+from outcrop.flight.strategy import Command, PlanEvent, Strategy
+from outcrop.flight.supervisor import Supervisor, Verdict
 from outcrop.flight.vehicle import (
     ClearanceProbe,
     Clock,
@@ -43,36 +43,7 @@ from outcrop.flight.vehicle import (
 )
 from outcrop.planning.box_geometry import BoxGeometry
 
-__all__ = ["FlightConfig", "fly_mission"]
-
-
-@dataclass(frozen=True)
-class FlightConfig:
-    """Timing and tolerances of a flight.
-
-    Attributes
-    ----------
-    control_rate_hz : float
-        Set points per second (PX4 needs more than 2; 20 is MAVSDK's own rate).
-    goal_tolerance_m : float
-        A waypoint is reached within this distance [m].
-    health_timeout_s, takeoff_timeout_s, land_timeout_s : float
-        Longest waits for the vehicle [s].
-    timeout_s : float or None
-        Longest mission time after take-off [s]; None: 30 s + 3 × the legs' length over
-        the strategy's cruise speed.
-    land_at_end : bool
-        Land at the last waypoint (else hover there).
-    """
-
-    control_rate_hz: float = 20.0
-    goal_tolerance_m: float = 0.5
-    health_timeout_s: float = 30.0
-    takeoff_timeout_s: float = 30.0
-    land_timeout_s: float = 60.0
-    timeout_s: float | None = None
-    land_at_end: bool = True
-    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+__all__ = ["fly_mission"]
 
 
 Progress = Callable[[str], None]
@@ -110,18 +81,9 @@ async def fly_mission(
     """
     cfg = config or FlightConfig()
     run = _Run(
-        vehicle,
-        clock,
-        depth,
-        navigator,
-        mission,
-        cfg,
-        recorder,
-        clearance_probe,
-        crash_probe,
-        progress,
-        tick_hook,
-    )
+        vehicle, clock, depth, navigator, mission, cfg, recorder, clearance_probe, crash_probe,
+        progress, tick_hook,
+    )  # fmt: skip
     return await run.fly()
 
 
@@ -149,6 +111,9 @@ class _Run:
         self.last_frame_s = -math.inf
         self.fuse_s = 0.0
         self.path_reason = "no plan yet"
+        self.t_start = 0.0
+        self.leg = 0
+        self.low_clearance_m: float | None = None  # the low clearance of the leg flown
 
     def _say(self, line: str) -> None:
         if self.progress is not None:
@@ -167,6 +132,7 @@ class _Run:
         try:
             await self._cruise(state)
         except LinkError as exc:
+            r.time_s = self.clock.now() - self.t_start
             r.status = "FAILSAFE" if exc.result == "STREAM_CUT" else "LINK_LOST"
             r.reason = (
                 str(exc)
@@ -176,15 +142,22 @@ class _Run:
                     "failsafe took over"
                 )
             )
+        finally:
+            self.nav.close()
         r.replans, r.fallbacks = self.nav.n_plans, self.nav.n_fallbacks
+        r.abandoned_plans = self.nav.n_abandoned
         r.failsafes = [e.to_json() for e in self.supervisor.events]
-        r.min_clearance_m = self._min_clearance()
+        r.clearance_m, r.clearance_floor_m = self.nav.config.clearance_m, self._floor_m()
+        self._measure_clearance()
+        if r.track_W:
+            r.goal_error_m = float(np.linalg.norm(r.track_W[-1] - self.legs[self.leg]))
         return r
 
     async def _take_off(self) -> VehicleTelemetry | None:
         cfg, v = self.cfg, self.vehicle
         self._say("compiling the map and planner kernels (long only on a cold numba cache)")
         self.nav.warm_up()  # before take-off, so that no control tick waits for a compiler
+        self.nav.use_clock(self.clock.simulated)
         self._say("waiting for the vehicle to be healthy")
         await v.wait_healthy(cfg.health_timeout_s)
         state = await v.telemetry()
@@ -204,27 +177,28 @@ class _Run:
         return state
 
     def _refusal(self, legs: NDArray[np.float64]) -> str | None:
+        """Why the mission cannot start: a waypoint outside the bounds, or (in a known world)
+        closer to an obstacle than the clearance floor allows."""
         lo, hi = self.nav.bounds_min_W, self.nav.bounds_max_W
+        radius = self.nav.config.vehicle_radius_m
+        need = self._floor_m()
+        need = self.nav.config.clearance_m if need is None else need
         for i, p in enumerate(legs):
             if np.any(p < lo) or np.any(p > hi):
                 return (
                     f"waypoint {i} {p.tolist()} is outside the bounds {lo.tolist()}..{hi.tolist()}"
                 )
-            if self.clearance_probe is not None:
-                d = self.clearance_probe(p)
-                need = self.nav.config.clearance_m
-                if d < need:
-                    where = (
-                        "inside an obstacle"
-                        if d < -self.nav.config.vehicle_radius_m
-                        else (
-                            f"{d + self.nav.config.vehicle_radius_m:.2f} m from an obstacle surface"
-                        )
-                    )
-                    return (
-                        f"waypoint {i} {p.tolist()} is {where}; the vehicle needs radius "
-                        f"{self.nav.config.vehicle_radius_m:g} m + clearance {need:g} m"
-                    )
+            d = math.inf if self.clearance_probe is None else self.clearance_probe(p)
+            if d < need:
+                where = (
+                    "inside an obstacle"
+                    if d < -radius
+                    else f"{d + radius:.2f} m from an obstacle surface"
+                )
+                return (
+                    f"waypoint {i} {p.tolist()} is {where}; the vehicle needs radius "
+                    f"{radius:g} m + clearance {need:g} m"
+                )
         return None
 
     def _timeout_s(self, start_W: NDArray[np.float64]) -> float:
@@ -237,15 +211,17 @@ class _Run:
     async def _cruise(self, state: VehicleTelemetry) -> None:
         r, cfg, nav, clock = self.result, self.cfg, self.nav, self.clock
         dt = 1.0 / cfg.control_rate_hz
-        t_start = clock.now()
+        self.t_start = t_start = clock.now()
         deadline = t_start + self._timeout_s(np.asarray(state.position_W))
-        leg = 0
-        nav.set_goal(self.legs[leg])
+        nav.set_goal(self.legs[self.leg])
         next_tick = t_start
         last_say = -math.inf
+        last_sent: float | None = None
+        settle_since: float | None = None
         previous = np.asarray(state.position_W, dtype=np.float64).copy()
         while True:
             now = clock.now()
+            tick_wall, waited = time.perf_counter(), nav.planning_wait_s
             if self.tick_hook is not None:
                 self.tick_hook(now)
             state = await self.vehicle.telemetry()
@@ -261,6 +237,7 @@ class _Run:
                 r.time_s = now - t_start
                 return
             command, verdict = self._decide(now, state, dt)
+            r.track_clearance_m.append(nav.path_clearance_m)
             if verdict in (Verdict.LAND, Verdict.RTL):
                 r.status, r.reason, r.time_s = "FAILSAFE", self.supervisor.cause, now - t_start
                 await self._end(verdict)
@@ -268,8 +245,14 @@ class _Run:
             await self.vehicle.set_position_velocity(
                 command.position_W, command.velocity_W, command.yaw_rad
             )
+            sent = time.perf_counter()
+            paced = nav.planning_wait_s - waited  # lock-step's wait for the planner: not work
+            r.tick_ms.append((sent - tick_wall - paced) * 1e3)
+            if last_sent is not None and not clock.simulated:
+                r.tick_period_ms.append((sent - last_sent) * 1e3)
+            last_sent = sent
             if frame_wall is not None:
-                r.latencies_s.append(time.perf_counter() - frame_wall)
+                r.latencies_s.append(sent - frame_wall - paced)
             if self.recorder is not None:
                 self.recorder.add_telemetry(
                     TelemetryRow(
@@ -284,15 +267,31 @@ class _Run:
                     )
                 )
             if nav.distance_to_goal(position) < cfg.goal_tolerance_m:
-                leg += 1
-                if leg == len(self.legs):
-                    r.status, r.reason, r.time_s = "REACHED", None, now - t_start
+                last = self.leg == len(self.legs) - 1
+                speed = float(np.linalg.norm(state.velocity_W))
+                settle_since = now if settle_since is None else settle_since
+                settled = speed < cfg.settle_speed_m_s or now - settle_since >= cfg.settle_s
+                if last and settled:
+                    r.status, r.time_s = "REACHED", now - t_start
+                    r.reason = nav.goal_note
                     self._say(f"{now - t_start:6.1f} s  REACHED the goal")
                     if cfg.land_at_end:
                         await self._end(Verdict.LAND)
                     return
-                self._say(f"{now - t_start:6.1f} s  waypoint {leg} reached")
-                nav.set_goal(self.legs[leg])
+                if not last:
+                    self.leg += 1
+                    settle_since = None
+                    self._say(f"{now - t_start:6.1f} s  waypoint {self.leg} reached")
+                    nav.set_goal(self.legs[self.leg])
+            else:
+                settle_since = None
+            unreachable = nav.unreachable(now)
+            if unreachable is not None:
+                r.status, r.reason, r.time_s = "UNREACHABLE", unreachable, now - t_start
+                self._say(f"{now - t_start:6.1f} s  UNREACHABLE: {unreachable}")
+                self._event(now, "UNREACHABLE", unreachable)
+                await self._end(Verdict.LAND)
+                return
             if now >= deadline:
                 r.status, r.time_s = "TIMEOUT", now - t_start
                 r.reason = f"goal not reached within {deadline - t_start:.0f} s"
@@ -303,7 +302,7 @@ class _Run:
                 phase = "BRAKE" if verdict == Verdict.BRAKE else "CRUISE"
                 self._say(
                     f"{now - t_start:6.1f} s  {phase:6s} {nav.distance_to_goal(position):6.1f} m "
-                    f"to waypoint {leg + 1}/{len(self.legs)}  replans {nav.n_plans}"
+                    f"to waypoint {self.leg + 1}/{len(self.legs)}  replans {nav.n_plans}"
                 )
             next_tick += dt
             await clock.sleep_until(next_tick)
@@ -331,6 +330,7 @@ class _Run:
         command = self.nav.update(now, position, velocity, state.yaw_enu_rad, dt)
         if command.plan is not None:
             self.result.plan_ms.append(command.plan.time_ms)
+            self._note_clearance(command.plan)
             if not command.path_ok:
                 self.path_reason = f"{command.plan.status}: {command.plan.reason}"
             if self.recorder is not None:
@@ -358,14 +358,33 @@ class _Run:
         )
         for event in self.supervisor.events[n_events:]:
             self._say(f"failsafe: {event.kind}: {event.cause}")
-            if self.recorder is not None:
-                self.recorder.add_event(event.time_s, event.kind, event.cause)
+            self._event(event.time_s, event.kind, event.cause)
         if verdict == Verdict.BRAKE:
             self.nav.brake()
             stop = self.supervisor.stop_point_W
             assert stop is not None
             command = Command(stop, np.zeros(3), state.yaw_enu_rad, False)
         return command, verdict
+
+    def _event(self, time_s: float, kind: str, cause: str) -> None:
+        if self.recorder is not None:
+            self.recorder.add_event(time_s, kind, cause)
+
+    def _note_clearance(self, plan: PlanEvent) -> None:
+        """An event for each leg planned below the wanted clearance (when it starts)."""
+        wanted = self.nav.config.clearance_m
+        low = plan.clearance_m if plan.clearance_m < wanted - 0.01 else None
+        if low is not None and (self.low_clearance_m is None or low < self.low_clearance_m - 0.05):
+            self.result.low_clearance_legs += 1
+            cause = f"planned with {low:.2f} m, below the wanted {wanted:g} m: {plan.reason}"
+            self._say(f"low clearance: {cause}")
+            self._event(plan.time_s, "LOW_CLEARANCE", cause)
+        if not math.isnan(plan.clearance_m):
+            self.low_clearance_m = low
+
+    def _floor_m(self) -> float | None:
+        floor = getattr(self.nav, "floor_m", None)  # a planning strategy's
+        return None if floor is None else float(floor)
 
     async def _end(self, verdict: Verdict) -> None:
         try:
@@ -377,18 +396,21 @@ class _Run:
         except LinkError as exc:
             self._say(f"landing: {exc}")
 
-    def _min_clearance(self) -> float | None:
-        if not self.result.track_W:
-            return None
-        track = np.array(self.result.track_W)
+    def _measure_clearance(self) -> None:
+        """The track's clearance, every tick: the smallest, and the time below the wanted."""
+        r = self.result
+        if not r.track_W:
+            return
+        track = np.array(r.track_W)
         if self.clearance_probe is not None:
-            d = float(min(self.clearance_probe(p) for p in track))
-            return d if math.isfinite(d) else None  # nothing to be near
-        extractor = getattr(self.nav, "extractor", None)  # a map-building strategy's
-        if extractor is None:
-            return None
-        boxes = extractor.boxes()
-        if len(boxes.lo_W) == 0:
-            return None
-        geometry = BoxGeometry(boxes.lo_W, boxes.hi_W, reach_m=50.0)
-        return float(np.min(geometry.signed_distance(track))) - self.nav.config.vehicle_radius_m
+            clearance = np.array([self.clearance_probe(p) for p in track])
+        else:
+            extractor = getattr(self.nav, "extractor", None)  # a map-building strategy's
+            if extractor is None:
+                return
+            boxes = extractor.boxes()
+            if len(boxes.lo_W) == 0:
+                return
+            geometry = BoxGeometry(boxes.lo_W, boxes.hi_W, reach_m=50.0)
+            clearance = geometry.signed_distance(track) - self.nav.config.vehicle_radius_m
+        r.record_clearance(clearance, self.nav.config.clearance_m, 1.0 / self.cfg.control_rate_hz)

@@ -143,6 +143,21 @@ class SidestepNavigator:
     def warm_up(self) -> None:
         """Nothing to compile before the flight: the reactive mode reads ranges with NumPy."""
 
+    def use_clock(self, simulated: bool) -> None:
+        """Nothing runs beside the tick: any clock will do."""
+
+    def close(self) -> None:
+        """Nothing to stop."""
+
+    def unreachable(self, now_s: float) -> str | None:
+        """Never: the reactive mode has no map to tell."""
+        return None
+
+    path_clearance_m = math.nan  # no path is planned
+    goal_note: str | None = None
+    planning_wait_s = 0.0
+    n_abandoned = 0
+
     def fuse(self, frame: DepthFrame) -> None:
         """Keep the beam's reading: the nearest valid pixel [m]; none (NaN, 0) is clear."""
         valid = frame.depth_m[frame.valid_mask()]

@@ -8,6 +8,7 @@ and :class:`outcrop.flight.sidestep.SidestepNavigator` (the thesis's reactive mo
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -32,6 +33,8 @@ class PlanEvent:
     time_ms: float
     reason: str | None
     trigger: str
+    clearance_m: float = math.nan
+    """The clearance the path keeps from the map [m] (NaN: no path)."""
 
 
 @dataclass(frozen=True)
@@ -62,13 +65,27 @@ class Strategy(Protocol):
 
     bounds_min_W: NDArray[np.float64]
     bounds_max_W: NDArray[np.float64]
-    n_plans: int
-    n_fallbacks: int
     cruise_speed_m_s: float
+
+    @property
+    def n_plans(self) -> int: ...
+    @property
+    def n_fallbacks(self) -> int: ...
+    @property
+    def goal_note(self) -> str | None: ...
 
     @property
     def config(self) -> StrategyConfig: ...
     def warm_up(self) -> None: ...
+    def use_clock(self, simulated: bool) -> None: ...
+    def close(self) -> None: ...
+    def unreachable(self, now_s: float) -> str | None: ...
+    @property
+    def path_clearance_m(self) -> float: ...
+    @property
+    def planning_wait_s(self) -> float: ...
+    @property
+    def n_abandoned(self) -> int: ...
     def fuse(self, frame: DepthFrame) -> None: ...
     def set_goal(self, goal_W: ArrayLike) -> None: ...
     def brake(self) -> None: ...

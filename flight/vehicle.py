@@ -112,7 +112,10 @@ class Vehicle(Protocol):
 
 
 class Clock(Protocol):
-    """Mission time [s]: the wall clock, or the simulator's in lock-step."""
+    """Mission time [s]: the wall clock, or the simulator's in lock-step (``simulated``:
+    it stands still while the loop works, and jumps ahead when the loop sleeps)."""
+
+    simulated: bool
 
     def now(self) -> float: ...
     async def sleep_until(self, time_s: float) -> None: ...
@@ -120,6 +123,8 @@ class Clock(Protocol):
 
 class WallClock:
     """Monotonic wall-clock time."""
+
+    simulated = False
 
     def now(self) -> float:
         return time.monotonic()

@@ -22,7 +22,7 @@ __all__ = ["candidate_lists", "primitives", "sd_point", "sd_points"]
 _BOX, _CYLINDER, _SPHERE = 0, 1, 2  # primitive codes of the numba kernels
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always")
 def _primitive_sd(
     kind: int, params: NDArray[np.float64], k: int, x: float, y: float, z: float
 ) -> float:
@@ -45,7 +45,7 @@ def _primitive_sd(
     return math.sqrt(ra * ra + rb * rb + rc * rc) + min(max(qa, qb, qc), 0.0)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always")
 def _cell_of(
     x: float,
     y: float,
@@ -66,7 +66,7 @@ def _cell_of(
     return (ix * dims[1] + iy) * dims[2] + iz
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _nearest(
     x: float,
     y: float,
@@ -89,7 +89,7 @@ def _nearest(
     return best
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, nogil=True, parallel=True)
 def sd_points(
     points: NDArray[np.float64],
     kinds: NDArray[np.int64],
@@ -109,7 +109,7 @@ def sd_points(
         out_d[i] = _nearest(x, y, z, cell, kinds, params, offsets, cands)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def sd_point(
     x: float,
     y: float,
@@ -180,7 +180,7 @@ def candidate_lists(
     return _filter_candidates(centers, slack, kinds, params, pre_offsets, pre)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _scatter_candidates(fill, lengths, flat, pre):  # pragma: no cover - compiled
     """Append each cell's run of ``flat`` (lengths[m] items) at position fill[m]."""
     src = 0
@@ -191,7 +191,7 @@ def _scatter_candidates(fill, lengths, flat, pre):  # pragma: no cover - compile
         src += lengths[m]
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, nogil=True, parallel=True)
 def _filter_candidates(centers, slack, kinds, params, pre_offsets, pre):  # pragma: no cover
     """Keep, per cell, the pre-candidates with d_k(c) <= min_j d_j(c) + slack (CSR)."""
     m_cells = centers.shape[0]

@@ -222,7 +222,7 @@ class BoxIndex:
         np.cumsum(np.bincount(cells, minlength=n_cells), out=self.cell_start[1:])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _fill_cells(first, last, dims, cells):  # pragma: no cover - compiled
     k = 0
     for b in range(first.shape[0]):
@@ -233,7 +233,7 @@ def _fill_cells(first, last, dims, cells):  # pragma: no cover - compiled
                     k += 1
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always")
 def _cell_of(x, y, z, origin, cell_m, dims):  # pragma: no cover - compiled
     i = math.floor((x - origin[0]) / cell_m)
     j = math.floor((y - origin[1]) / cell_m)
@@ -243,7 +243,7 @@ def _cell_of(x, y, z, origin, cell_m, dims):  # pragma: no cover - compiled
     return (i * dims[1] + j) * dims[2] + m
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always")
 def _sigmoid(t):  # pragma: no cover - compiled
     if t >= 0:
         return 1.0 / (1.0 + math.exp(-t))
@@ -251,7 +251,7 @@ def _sigmoid(t):  # pragma: no cover - compiled
     return e / (1.0 + e)
 
 
-@numba.njit(cache=True, fastmath=True)
+@numba.njit(cache=True, nogil=True, fastmath=True)
 def field_at(x, y, z, prm):  # pragma: no cover - compiled
     """U, ∂U/∂x, ∂U/∂y, ∂U/∂z and the distance to the nearest dilated box within r."""
     lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius = prm
@@ -293,7 +293,7 @@ def field_at(x, y, z, prm):  # pragma: no cover - compiled
     return u, gx, gy, gz, nearest
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def box_distance_at(x, y, z, prm):  # pragma: no cover - compiled
     """Distance to the nearest undilated box, capped at dilation + r (a lower bound)."""
     lo, hi, dil, origin, cell_m, dims, cell_start, cell_items, gamma, beta, radius = prm
@@ -318,7 +318,7 @@ def box_distance_at(x, y, z, prm):  # pragma: no cover - compiled
     return math.sqrt(best2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _field_many(pts, out, prm):  # pragma: no cover - compiled
     for i in range(pts.shape[0]):
         u, gx, gy, gz, _ = field_at(pts[i, 0], pts[i, 1], pts[i, 2], prm)
@@ -328,13 +328,13 @@ def _field_many(pts, out, prm):  # pragma: no cover - compiled
         out[i, 3] = gz
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _box_distance_many(pts, out, prm):  # pragma: no cover - compiled
     for i in range(pts.shape[0]):
         out[i] = box_distance_at(pts[i, 0], pts[i, 1], pts[i, 2], prm)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def segment_clear(ax, ay, az, bx, by, bz, min_distance, min_step, prm):  # pragma: no cover
     """True when every point of segment a→b is at least ``min_distance`` from every box.
 
@@ -375,7 +375,7 @@ def is_segment_clear(
     )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _segments_clear(path, min_distance, min_step, prm):  # pragma: no cover - compiled
     out = np.empty(path.shape[0] - 1, dtype=np.bool_)
     for i in range(path.shape[0] - 1):

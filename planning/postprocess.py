@@ -83,7 +83,7 @@ def _drop_duplicates(path: NDArray, tol_m: float = 1e-6) -> NDArray:
     return path[keep]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _shortcut_indices(path, min_distance, prm):  # pragma: no cover
     n = path.shape[0]
     keep = [0]
@@ -134,7 +134,7 @@ def _shortcut_indices(path, min_distance, prm):  # pragma: no cover
     return np.array(keep)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _chaikin_pass(path, min_distance, max_cut, prm):  # pragma: no cover - compiled
     """One corner-cutting pass: each corner P_i becomes the two points at most ``max_cut``
     along its adjacent segments (a quarter of each) when the chord between them is clear."""

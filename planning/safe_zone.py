@@ -160,12 +160,12 @@ def plan_safe_zone(
     return PlanResult(PlanStatus.TIMEOUT, "safe-zone", path, reason, None, time_ms, steps)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _norm(x, y, z):  # pragma: no cover - compiled
     return math.sqrt(x * x + y * y + z * z)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _run(
     start, goal, planar, step, max_stride, max_steps, window, progress_m, osc_window,
     release_steps, horizon, u_safe, offset, goal_distance, out, prm,
@@ -239,7 +239,7 @@ def _run(
     return n, 2, max_steps
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _slide(
     x, y, z, gx, gy, gz, hx, hy, hz, gdx, gdy, gdz, planar, step, u_safe, prm
 ):  # pragma: no cover - compiled
@@ -286,7 +286,7 @@ def _slide(
     return px, py, pz, hx, hy, hz
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _choose_side(x, gx, gy, gz, goal, planar, step, u_safe, horizon, prm):  # pragma: no cover
     """The sliding direction for a fresh contact, by looking ahead.
 

@@ -14,11 +14,11 @@ from conftest import SCENES
 
 from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
+from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.mission import Mission
 from outcrop.flight.navigator import Navigator
 from outcrop.flight.navigator_config import NavigatorConfig
-from outcrop.flight.runner import FlightConfig
 from outcrop.flight.sim.state import LandedState, Px4Mode
 from outcrop.flight.sim.vehicle import SimVehicle
 from outcrop.perception.frame import DepthFrame

@@ -117,7 +117,7 @@ def test_a_narrow_sensor_keeps_its_path_unless_a_refresh_finds_a_shorter_one() -
     assert np.array_equal(nav.path_W, first)
     # a detour much longer than the way round the wall: the refresh takes the new way
     detour = np.array([HERE, [0.0, 8.0, 2.0], [10.0, 8.0, 2.0], [10.0, 0.0, 2.0]])
-    nav._set_path(detour, nav.clearance_m)
+    nav._plans.set_path(detour, nav.clearance_m)
     cmd = nav.update(2.1, HERE, np.zeros(3), 0.0, 0.05)
     assert cmd.plan is not None and cmd.plan.reason is None
     assert np.array_equal(nav.path_W, cmd.plan.path_W) and nav.path_W[:, 1].max() < 8.0

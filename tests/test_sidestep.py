@@ -15,9 +15,10 @@ from outcrop.flight.depth_sensor import (
     SceneDepthSensor,
     body_to_world,
 )
+from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.mission import Mission, SidestepConfig
-from outcrop.flight.runner import FlightConfig, fly_mission
+from outcrop.flight.runner import fly_mission
 from outcrop.flight.sidestep import Phase, SidestepNavigator
 from outcrop.flight.sim.lockstep import LockstepVehicle
 from outcrop.flight.sim.state import SimVehicleConfig
@@ -211,7 +212,8 @@ def test_field_test_sidesteps_left_and_reaches_the_goal() -> None:
     assert nav.n_plans >= 1 and result.replans == nav.n_plans
     assert result.failsafes == []
     track = np.array(result.track_W)
-    stop_x = float(track[track[:, 1] < 0.1, 0].max())  # held near the safety distance
+    before = (track[:, 1] < 0.1) & (track[:, 0] < 5.35)  # short of the obstacle, on the line
+    stop_x = float(track[before, 0].max())  # held near the safety distance
     assert 5.35 - 1.0 - 0.05 < stop_x < 5.35 - 1.0 + 0.15
     passing = track[np.abs(track[:, 0] - 5.5) < 0.3]
     assert len(passing) > 0 and np.all(passing[:, 1] > 1.5 + 0.3)

@@ -1,21 +1,28 @@
 """``outcrop bench flight``: closed-loop flights with the map unknown at take-off.
 
-For each scene family (pillar forests, walls with a window, U-traps, outcrop faces) and
-seed, and for each sensor model (RealSense D435, TeraRanger Evo 64px), the simulated PX4
-takes off under the scene's start and flies to its goal knowing only what its own sensor
-sees (``outcrop.flight.bench.lockstep_flight``: the same runner, navigator and supervisor
-as ``outcrop fly``, the simulator stepped in simulated time, seeded gusts).  Per flight:
+For each scene family and seed, and for each sensor model (RealSense D435, TeraRanger
+Evo 64px), the simulated PX4 takes off under the scene's start and flies to its goal
+knowing only what its own sensor sees (``outcrop.flight.bench.lockstep_flight``: the same
+runner, navigator and supervisor as ``outcrop fly``, the simulator stepped in simulated
+time, seeded gusts; planning runs on its thread beside the tick, simulated time paced
+against it).  The families (``outcrop.planning.scenarios``): pillar forests (``forest``,
+and ``forest-dense`` with 3× the pillars), walls with a window, U-traps, outcrop faces,
+faces whose top is above the bounds (``tall-face``: no way over), and goals at a photo
+stand-off 0.6–1.0 m from a buttress or under an overhang (``standoff``, flown with the
+clearance lowered to fit the goal, :func:`bench_clearance_m`).  Per flight:
 
-- success: REACHED, no crash, and the smallest true distance from the vehicle centre to an
-  obstacle surface ≥ radius + clearance − 0.1 m;
+- success: REACHED, no crash, at every tick the true clearance ≥ ``KEPT_FRACTION`` × the
+  clearance the path being flown was planned with, and stopped within ``GOAL_ERROR_M``
+  of the goal;
 - time to goal against the straight-line distance over the cruise speed flown (2 m/s; the
   navigator holds a narrow sensor such as the Evo 64px to 1 m/s);
-- replans, fallbacks, failsafes, the Evo's looks above and below openings
-  (``outcrop.flight.vertical_look``); loop latency (frame in → set point out, wall clock).
+- replans, fallbacks, plans abandoned at their deadline, failsafes, the Evo's looks above
+  and below openings (``outcrop.flight.vertical_look``); loop latency (frame in → set
+  point out, wall clock) and the control tick's own wall-clock work (its period in real
+  time, when above 50 ms), both without lock-step's waits for the planner.
 
 Writes ``flight.json`` (every flight) and prints a table with the targets.
 """
-
 from __future__ import annotations
 
 import asyncio
@@ -35,14 +42,20 @@ from outcrop.flight.navigator import Navigator
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.sim.dynamics import DynamicsConfig
 from outcrop.planning.scenarios import generate
-from outcrop.planning.scene import scene_from_dict
+from outcrop.planning.scene import Scene, scene_from_dict
 
 __all__ = ["FLIGHT_FAMILIES", "FLIGHT_SENSORS", "fly_bench_scene", "run_flight_bench"]
 
-FLIGHT_FAMILIES = ("forest", "window", "u-trap", "outcrop")
+FLIGHT_FAMILIES = (
+    "forest", "window", "u-trap", "outcrop", "tall-face", "standoff", "forest-dense",
+)  # fmt: skip
 FLIGHT_SENSORS = ("realsense-d435", "teraranger-evo-64px")
 TARGET_SUCCESS = {"realsense-d435": 0.95, "teraranger-evo-64px": 0.80}
 CLEARANCE_M = 0.5
+FLOOR_M = NavigatorConfig().min_clearance_m
+KEPT_FRACTION = 0.8  # a flight keeps >= this share of the clearance each path was planned with
+GOAL_ERROR_M = 0.3  # and stops this close to the goal
+TICK_P99_MS, TICK_MAX_MS = 60.0, 100.0  # the control tick's own work, wall clock
 CRUISE_M_S = 2.0
 GUST_M_S2 = 0.2
 
@@ -54,7 +67,7 @@ def fly_bench_scene(family: str, seed: int, sensor: str) -> dict:
     nav_cfg = NavigatorConfig(
         cruise_speed_m_s=CRUISE_M_S,
         vehicle_radius_m=scene.vehicle_radius_m,
-        clearance_m=CLEARANCE_M,
+        clearance_m=bench_clearance_m(scene),
     )
     navigator = Navigator(scene.bounds_min_W, scene.bounds_max_W, depth.model, nav_cfg)
     mission = Mission.to_goal(scene.goal_W, CRUISE_M_S)
@@ -67,13 +80,16 @@ def fly_bench_scene(family: str, seed: int, sensor: str) -> dict:
     cruise_start = result.track_W[0] if result.track_W else scene.start_W
     straight = float(np.linalg.norm(scene.goal_W - cruise_start))
     clearance = result.min_clearance_m
+    kept = flown_to_planned(result.track_true_clearance_m, result.track_clearance_m)
     success = (
         result.status == "REACHED"
         and sim.crash is None
         and clearance is not None
-        and clearance >= CLEARANCE_M - 0.1
+        and kept >= KEPT_FRACTION
+        and (result.goal_error_m or 0.0) <= GOAL_ERROR_M
     )
     lat = np.asarray(result.latencies_s) * 1e3
+    tick = np.asarray(result.tick_ms)
     return {
         "family": family,
         "seed": seed,
@@ -86,14 +102,41 @@ def fly_bench_scene(family: str, seed: int, sensor: str) -> dict:
         "cruise_m_s": navigator.cruise_speed_m_s,
         "time_ratio": round(result.time_s / (straight / navigator.cruise_speed_m_s), 3),
         "min_clearance_m": None if clearance is None else round(clearance, 3),
+        "clearance_m": nav_cfg.clearance_m,
+        "flown_to_planned": round(kept, 3),
+        "time_below_clearance_s": round(result.time_below_clearance_s, 2),
+        "low_clearance_legs": result.low_clearance_legs,
+        "goal_error_m": None if result.goal_error_m is None else round(result.goal_error_m, 3),
         "replans": result.replans,
         "fallbacks": result.fallbacks,
+        "abandoned": result.abandoned_plans,
+        "tick_p99_ms": round(float(np.percentile(tick, 99)), 2) if len(tick) else None,
+        "tick_max_ms": round(float(tick.max()), 2) if len(tick) else None,
         "nods": navigator.n_nods,
         "failsafes": len(result.failsafes),
         "latency_ms": [round(float(v), 2) for v in lat],
         "plan_ms": [round(float(v), 2) for v in result.plan_ms],
         "wall_s": round(wall_s, 2),
     }
+
+
+def bench_clearance_m(scene: Scene) -> float:
+    """The clearance a bench flight wants: ``CLEARANCE_M``, lowered to fit a goal at a
+    photo stand-off (as a user would: 5 cm less than the goal has beyond the vehicle
+    radius), never below the navigator's 0.2 m floor."""
+    room = scene.geometry.nearest_distance(scene.goal_W) - scene.vehicle_radius_m - 0.05
+    return float(np.clip(room, FLOOR_M, CLEARANCE_M))
+
+
+def flown_to_planned(flown_m: Sequence[float], planned_m: Sequence[float]) -> float:
+    """The smallest ratio, over the ticks, of the clearance flown (the world's) to the
+    clearance of the path being flown (what it was planned with); 1 with no such tick.
+    Ticks with no path, or backing away (planned with none), do not count."""
+    flown, planned = np.asarray(flown_m, dtype=float), np.asarray(planned_m, dtype=float)
+    n = min(len(flown), len(planned))
+    flown, planned = flown[:n], planned[:n]
+    use = np.isfinite(planned) & (planned > 0.0)
+    return float(np.min(flown[use] / planned[use], initial=1.0)) if np.any(use) else 1.0
 
 
 def run_flight_bench(
@@ -132,8 +175,9 @@ def run_flight_bench(
 def format_table(runs: list[dict]) -> str:
     """Per sensor and family: success, time ratio, replans, latency; then the targets."""
     lines = [
-        f"{'sensor':22s} {'family':8s} {'success':>8s} {'crash':>5s} {'t/t0 med':>8s} "
-        f"{'t/t0 max':>8s} {'clr min':>7s} {'replans':>7s} {'lat p95':>8s}"
+        f"{'sensor':22s} {'family':12s} {'success':>8s} {'crash':>5s} {'t/t0 med':>8s} "
+        f"{'t/t0 max':>8s} {'clr min':>7s} {'kept min':>8s} {'replans':>7s} {'abandon':>7s} "
+        f"{'tick p99':>8s}"
     ]
     for sensor in dict.fromkeys(r["sensor"] for r in runs):
         for family in dict.fromkeys(r["family"] for r in runs):
@@ -164,6 +208,24 @@ def format_table(runs: list[dict]) -> str:
             f"replanning: p95 {p95:.1f} ms per plan over {len(plans)} plans, "
             f"{1e3 / p95:.0f} Hz at p95 (target >= 10 Hz)"
         )
+    kept = [r["flown_to_planned"] for r in runs]
+    if kept:
+        worst = min(kept)
+        verdict = "PASS" if worst >= KEPT_FRACTION else "FAIL"
+        lines.append(
+            f"clearance flown / clearance planned: min {worst:.2f} over {len(kept)} flights "
+            f"(target >= {KEPT_FRACTION:g}) {verdict}"
+        )
+    ticks = [r for r in runs if r["tick_p99_ms"] is not None]
+    if ticks:
+        p99 = max(r["tick_p99_ms"] for r in ticks)
+        top = max(r["tick_max_ms"] for r in ticks)
+        verdict = "PASS" if p99 <= TICK_P99_MS and top <= TICK_MAX_MS else "FAIL"
+        lines.append(
+            f"control tick (its own work, planning beside it): worst p99 {p99:.1f} ms, max "
+            f"{top:.1f} ms; {sum(r['abandoned'] for r in runs)} plans abandoned "
+            f"(target p99 <= {TICK_P99_MS:g} ms, max <= {TICK_MAX_MS:g} ms) {verdict}"
+        )
     lat = [v for r in runs for v in r["latency_ms"]]
     if lat:
         p95 = float(np.percentile(lat, 95))
@@ -178,13 +240,15 @@ def _row(sensor: str, family: str, group: list[dict]) -> str:
     ok = [r for r in group if r["success"]]
     ratios = [r["time_ratio"] for r in ok]
     clr = [r["min_clearance_m"] for r in group if r["min_clearance_m"] is not None]
-    lat = [v for r in group for v in r["latency_ms"]]
+    ticks = [r["tick_p99_ms"] for r in group if r["tick_p99_ms"] is not None]
     return (
-        f"{sensor:22s} {family:8s} {len(ok):>3d}/{len(group):<4d} "
+        f"{sensor:22s} {family:12s} {len(ok):>3d}/{len(group):<4d} "
         f"{sum(r['crashed'] for r in group):>5d} "
         f"{np.median(ratios) if ratios else float('nan'):8.2f} "
         f"{max(ratios) if ratios else float('nan'):8.2f} "
         f"{min(clr) if clr else float('nan'):7.3f} "
+        f"{min(r['flown_to_planned'] for r in group):8.2f} "
         f"{np.median([r['replans'] for r in group]):7.0f} "
-        f"{np.percentile(lat, 95) if lat else float('nan'):8.1f}"
+        f"{sum(r['abandoned'] for r in group):7d} "
+        f"{max(ticks) if ticks else float('nan'):8.1f}"
     )

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.mission import Mission
 from outcrop.flight.recording import FlightRecorder
-from outcrop.flight.runner import FlightConfig, Progress, fly_mission
+from outcrop.flight.runner import Progress, fly_mission
 from outcrop.flight.sim.lockstep import (
     LockstepVehicle,
     scene_clearance,

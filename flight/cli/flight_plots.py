@@ -119,6 +119,7 @@ def _draw_path_view(
     boxes: tuple[NDArray[np.float64], NDArray[np.float64]],
     waypoints: NDArray[np.float64],
     limits: tuple[NDArray, NDArray],
+    below: NDArray[np.bool_],
 ) -> None:
     a, b = axes
     lo, hi = boxes
@@ -127,6 +128,10 @@ def _draw_path_view(
         ax.plot(plan_path[:, a], plan_path[:, b], "-", color="tab:red", lw=1.2, label="last plan")
     pos, sp = log.position_W, log.setpoint_W
     ax.plot(pos[:, a], pos[:, b], "-", color="tab:blue", lw=2.5, label="flown")
+    n = min(len(below), len(pos))
+    if np.any(below[:n]):
+        low = np.where(below[:n], 1.0, np.nan)[:, None] * pos[:n]  # breaks between stretches
+        ax.plot(low[:, a], low[:, b], "-", color="red", lw=3.5, label="below the wanted clearance")
     ax.plot(sp[:, a], sp[:, b], "--", color="tab:orange", lw=1.5, label="set points (desired)")
     if len(pos):
         ax.plot(pos[0, a], pos[0, b], "o", color="tab:green", ms=8, label="take-off")
@@ -149,6 +154,7 @@ def plot_flight_path(
     obstacles_hi_W: ArrayLike,
     waypoints_W: ArrayLike,
     out_png: str | Path,
+    below: ArrayLike = (),
 ) -> Path:
     """Write the desired-versus-flown picture: from above (x–y) and from the side (x–z).
 
@@ -160,6 +166,8 @@ def plot_flight_path(
     obstacles_lo_W, obstacles_hi_W : (K, 3) float64, metres, world ENU
     waypoints_W : (M, 3) float64, metres, world ENU; the last one is the goal
     out_png : PNG to write (folders are created)
+    below : (N,) bool, optional
+        Per telemetry row: closer to an obstacle than the wanted clearance (drawn in red).
 
     Returns
     -------
@@ -173,8 +181,9 @@ def plot_flight_path(
     span = limits[1] - limits[0]
     ratios = [span[1], span[2]]  # equal aspect: both views equally wide
     fig, (top, side) = plt.subplots(2, 1, figsize=(10, 11), gridspec_kw={"height_ratios": ratios})
-    _draw_path_view(top, (0, 1), log, plan_path, boxes, waypoints, limits)
-    _draw_path_view(side, (0, 2), log, plan_path, boxes, waypoints, limits)
+    low = np.asarray(below, dtype=bool).reshape(-1)
+    _draw_path_view(top, (0, 1), log, plan_path, boxes, waypoints, limits, low)
+    _draw_path_view(side, (0, 2), log, plan_path, boxes, waypoints, limits, low)
     top.set_title("Desired versus flown path\nfrom above (x–y)")
     side.set_title("from the side (x–z, looking north)")
     top.legend(loc="best", fontsize=8, framealpha=0.85)
@@ -238,7 +247,11 @@ def plot_attitude_time(log: TelemetryLog, out_png: str | Path) -> Path:
 
 
 def plot_recording(
-    root: str | Path, obstacles_lo_W: ArrayLike, obstacles_hi_W: ArrayLike, waypoints_W: ArrayLike
+    root: str | Path,
+    obstacles_lo_W: ArrayLike,
+    obstacles_hi_W: ArrayLike,
+    waypoints_W: ArrayLike,
+    below: ArrayLike = (),
 ) -> list[Path]:
     """Write flight_path.png, flight_xyz.png and flight_attitude.png into a recording.
 
@@ -247,6 +260,8 @@ def plot_recording(
     root : recording folder holding telemetry.csv and plans.jsonl
     obstacles_lo_W, obstacles_hi_W : (K, 3) float64, metres, world ENU
     waypoints_W : (M, 3) float64, metres, world ENU; the last one is the goal
+    below : (N,) bool, optional
+        Per telemetry row: closer to an obstacle than the wanted clearance.
 
     Returns
     -------
@@ -256,7 +271,9 @@ def plot_recording(
     log = read_telemetry(root / TELEMETRY_FILE)
     plans = read_plans(root / PLANS_FILE)
     return [
-        plot_flight_path(log, plans, obstacles_lo_W, obstacles_hi_W, waypoints_W, root / PATH_PNG),
+        plot_flight_path(
+            log, plans, obstacles_lo_W, obstacles_hi_W, waypoints_W, root / PATH_PNG, below
+        ),
         plot_position_time(log, root / XYZ_PNG),
         plot_attitude_time(log, root / ATTITUDE_PNG),
     ]

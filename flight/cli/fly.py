@@ -23,6 +23,7 @@ import argparse
 import asyncio
 import datetime
 import json
+import math
 import socket
 import sys
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ import numpy as np
 from outcrop.flight.cli.flight_plots import plot_recording
 from outcrop.flight.cli.options import parse_point, write_json
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
+from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.link import VehicleLink
 from outcrop.flight.mavsdk_session import quiet_mavsdk_log
@@ -41,7 +43,7 @@ from outcrop.flight.mission import Mission, MissionError, load_mission
 from outcrop.flight.navigator import Navigator
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.recording import FlightRecorder
-from outcrop.flight.runner import FlightConfig, fly_mission, print_progress
+from outcrop.flight.runner import fly_mission, print_progress
 from outcrop.flight.strategy import Strategy
 from outcrop.flight.vehicle import ClearanceProbe, Clock, CrashProbe, LinkError, WallClock
 from outcrop.planning.obstacles import SceneError
@@ -89,7 +91,10 @@ def run_fly(args: argparse.Namespace) -> int:
 
         occupancy = OccupancyMap(MappingConfig())
     legs = result.legs_W if len(result.legs_W) else setup.mission.waypoints_W
-    recorder.finish(summary, occupancy, draw=lambda root: plot_recording(root, lo, hi, legs))
+    wanted = result.clearance_m if result.clearance_m is not None else math.inf
+    below = np.asarray(result.track_true_clearance_m) < wanted - 0.01
+    draw = lambda root: plot_recording(root, lo, hi, legs, below)  # noqa: E731
+    recorder.finish(summary, occupancy, draw=draw)
     if args.json:
         write_json(summary, args.json)
     if args.json != "-":
@@ -128,7 +133,8 @@ def _prepare(args: argparse.Namespace) -> _Setup:
         "teraranger-evo-60m" if mission.strategy == "sidestep" else "realsense-d435"
     )
     sensor = SceneDepthSensor(scene, DepthSensorConfig(model=model, seed=args.seed))
-    navigator = _navigator(scene, mission, sensor, args.clearance_m)
+    clearance, floor = _clearances(args, mission)
+    navigator = _navigator(scene, mission, sensor, clearance, floor)
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H-%M-%S")
     out_dir = Path(args.out) if args.out else Path("out") / f"flight-{stamp}"
     if out_dir.exists() and any(out_dir.iterdir()):
@@ -138,13 +144,32 @@ def _prepare(args: argparse.Namespace) -> _Setup:
     )
 
 
+def _clearances(args: argparse.Namespace, mission: Mission) -> tuple[float, float]:
+    """The wanted clearance and the floor: the options', else the mission's, else 0.5 and
+    0.2 (the floor no higher than the wanted clearance unless asked)."""
+    wanted = args.clearance_m if args.clearance_m is not None else mission.clearance_m
+    wanted = 0.5 if wanted is None else wanted
+    floor = args.min_clearance_m if args.min_clearance_m is not None else mission.min_clearance_m
+    floor = min(0.2, wanted) if floor is None else floor
+    for option, value in (("--clearance-m", wanted), ("--min-clearance-m", floor)):
+        if not (math.isfinite(value) and 0.0 <= value <= 10.0):
+            raise MissionError(f"{option}: expected a number in [0, 10], got {value:g}")
+    if floor > wanted:
+        raise MissionError(
+            f"--min-clearance-m {floor:g} is above --clearance-m {wanted:g}: the floor must "
+            "not be above the wanted clearance"
+        )
+    return wanted, floor
+
+
 def _navigator(
-    scene: Scene, mission: Mission, sensor: SceneDepthSensor, clearance_m: float
+    scene: Scene, mission: Mission, sensor: SceneDepthSensor, clearance_m: float, floor_m: float
 ) -> Strategy:
     config = NavigatorConfig(
         cruise_speed_m_s=mission.cruise_speed_m_s,
         vehicle_radius_m=scene.vehicle_radius_m,
         clearance_m=clearance_m,
+        min_clearance_m=floor_m,
     )
     if mission.strategy == "sidestep":
         from outcrop.flight.sidestep import SidestepNavigator
@@ -245,6 +270,8 @@ async def _fly_link(
 
 class _SimClock:
     """The in-process simulator's time, waited on in wall-clock time (``time_scale``)."""
+
+    simulated = False  # it runs on while the loop works
 
     def __init__(self, sim: Any, time_scale: float) -> None:
         self.sim, self.time_scale = sim, time_scale

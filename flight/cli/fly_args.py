@@ -62,9 +62,19 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
     fly.add_argument(
         "--clearance-m",
         type=float,
-        default=0.5,
+        default=None,
         metavar="M",
-        help="distance to keep from obstacle surfaces beyond the vehicle radius",
+        help="distance to keep from obstacle surfaces beyond the vehicle radius "
+        "(default: the mission's, else 0.5)",
+    )
+    fly.add_argument(
+        "--min-clearance-m",
+        type=float,
+        default=None,
+        metavar="M",
+        help="the clearance floor: where no path keeps --clearance-m, plan with less, down "
+        "to this, and fly slowly there; where none keeps this, end UNREACHABLE "
+        "(default: the mission's, else 0.2, or --clearance-m if lower)",
     )
     fly.add_argument(
         "--out", metavar="DIR", help="recording folder (default out/flight-<UTC time>)"

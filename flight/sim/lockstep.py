@@ -78,6 +78,8 @@ class LockstepVehicle:
         self._pending: mavlink.MAVLink_message | None = None
 
     # ------------------------------------------------------------------ clock
+    simulated = True
+
     def now(self) -> float:
         return self.sim.time_s
 

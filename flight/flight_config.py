@@ -1,0 +1,44 @@
+"""How a flight is flown: rates, tolerances and time limits (:class:`FlightConfig`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from outcrop.flight.supervisor import SupervisorConfig
+
+__all__ = ["FlightConfig"]
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """Timing and tolerances of a flight.
+
+    Attributes
+    ----------
+    control_rate_hz : float
+        Set points per second (PX4 needs more than 2; 20 is MAVSDK's own rate).
+    goal_tolerance_m : float
+        A waypoint is reached within this distance [m].
+    health_timeout_s, takeoff_timeout_s, land_timeout_s : float
+        Longest waits for the vehicle [s].
+    timeout_s : float or None
+        Longest mission time after take-off [s]; None: 30 s + 3 × the legs' length over
+        the strategy's cruise speed.
+    land_at_end : bool
+        Land at the last waypoint (else hover there).
+    settle_speed_m_s, settle_s : float
+        The last waypoint is reached once the vehicle, within ``goal_tolerance_m`` of it,
+        is slower than ``settle_speed_m_s`` [m/s] (or has been within it for ``settle_s``
+        [s]): it stops at the goal rather than passing it.
+    """
+
+    control_rate_hz: float = 20.0
+    goal_tolerance_m: float = 0.5
+    health_timeout_s: float = 30.0
+    takeoff_timeout_s: float = 30.0
+    land_timeout_s: float = 60.0
+    timeout_s: float | None = None
+    land_at_end: bool = True
+    settle_speed_m_s: float = 0.1
+    settle_s: float = 3.0
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)

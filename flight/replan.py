@@ -1,0 +1,222 @@
+"""One replanning job of the navigator, run beside the control loop on a map snapshot.
+
+The job (:func:`plan_snapshot`) is a pure function of what the tick handed over (the
+boxes near the vehicle, the start, the goal): it touches neither the live map nor the
+path being flown, so it can run on the planning thread (``outcrop.flight.plan_worker``).
+
+The clearance floor: the path keeps the wanted clearance where it can.  When no path does
+(an opening narrower than the vehicle plus twice the clearance), the job plans again
+with less, in steps of at most ``LEVEL_STEP_M`` down to the floor; the levels between the
+wanted clearance and the floor get a cheap OMPL budget (an opening that is too narrow
+for them should not cost a full fallback each).  When the map puts the goal closer to an
+obstacle than the floor allows (voxels coarser than a photo stand-off), the job flies to
+the closest point that keeps the floor instead, and says so.  A goal closer to a surface
+than the wanted clearance is approached along the surface normal: the last leg runs
+straight in from where the wanted clearance holds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from outcrop.flight.path_track import level
+from outcrop.planning.box_geometry import BoxGeometry, BoxProblem
+from outcrop.planning.field import SigmoidField
+from outcrop.planning.metrics import sample_path
+from outcrop.planning.planner import PlannerConfig, PlanOutcome, build_field, plan_scene
+from outcrop.planning.result import PlanStatus
+
+__all__ = [
+    "LEVEL_STEP_M",
+    "JobResult",
+    "Snapshot",
+    "away_from_boxes",
+    "clearance_levels",
+    "plan_snapshot",
+]
+
+LEVEL_STEP_M = 0.15
+"""Largest step between two clearances tried [m]."""
+_SEARCH_M = 2.0  # how far from the goal the closest point keeping the floor is looked for
+_SEARCH_STEP_M = 0.05
+_MARGIN_M = 0.02  # the substitute goal keeps the floor by this much more
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What a job plans in: the boxes near the vehicle, from ``problem.start_W`` to
+    ``problem.goal_W``; ``field`` is built for ``planner`` (the wanted clearance);
+    ``flat`` the same boxes extruded to the bounds' height, for a narrow sensor's try at
+    going around (None for a wide sensor)."""
+
+    problem: BoxProblem
+    field: SigmoidField
+    flat: tuple[BoxProblem, SigmoidField] | None
+    planner: PlannerConfig
+    around: PlannerConfig
+    floor_m: float
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """A job's plan: the outcome (``problem`` as planned, with the goal it flew to), the
+    clearance the path was planned with, and why the goal was moved, if it was."""
+
+    problem: BoxProblem
+    outcome: PlanOutcome
+    clearance_m: float
+    goal_note: str | None
+    time_ms: float
+
+
+def clearance_levels(wanted_m: float, floor_m: float) -> NDArray[np.float64]:
+    """The clearances tried, from ``wanted_m`` down to ``floor_m`` in equal steps of at most
+    ``LEVEL_STEP_M`` (just ``wanted_m`` when the floor is not below it)."""
+    if floor_m >= wanted_m:
+        return np.array([wanted_m])
+    n = math.ceil((wanted_m - floor_m) / LEVEL_STEP_M - 1e-9) + 1
+    return np.linspace(wanted_m, floor_m, n)
+
+
+def plan_snapshot(snap: Snapshot) -> JobResult:
+    """Plan from the snapshot's start to its goal, keeping the wanted clearance where it
+    can and never less than the floor; see the module docstring."""
+    t0 = time.perf_counter()
+    problem, wanted = snap.problem, snap.planner.clearance_m
+    geometry, radius = problem.geometry, problem.vehicle_radius_m
+    goal, note = _reachable_goal(problem, snap.floor_m)
+    problem = replace(problem, goal_W=goal)
+    d_start = geometry.nearest_distance(problem.start_W) - radius
+    levels = clearance_levels(wanted, snap.floor_m)
+    outcome: PlanOutcome | None = None
+    for i, clearance in enumerate(levels):
+        if d_start < clearance and i < len(levels) - 1:
+            continue  # the start is closer than that: no path keeps it
+        cheap = 0 < i < len(levels) - 1  # the wanted clearance and the floor get the full budget
+        outcome = _plan_level(snap, problem, float(clearance), cheap)
+        if outcome.is_success:
+            return JobResult(problem, outcome, float(clearance), note, _ms(t0))
+    assert outcome is not None
+    if outcome.result.status == PlanStatus.START_IN_COLLISION:
+        # too close already (an obstacle seen late): leave with what clearance there is
+        clearance = max(0.0, d_start - 0.1)
+        reduced = replace(snap.planner, clearance_m=clearance)
+        outcome = plan_scene(problem, reduced, build_field(problem, reduced))
+        return JobResult(problem, outcome, clearance, note, _ms(t0))
+    return JobResult(problem, outcome, float(levels[-1]), note, _ms(t0))
+
+
+def _plan_level(
+    snap: Snapshot, problem: BoxProblem, clearance_m: float, cheap: bool
+) -> PlanOutcome:
+    """A plan keeping ``clearance_m`` (``cheap``: on the OMPL budget of a try); a goal
+    closer to a surface than that is approached straight along the surface normal from
+    where the clearance holds."""
+    planner = replace(snap.planner, clearance_m=clearance_m)
+    if cheap:
+        planner = replace(planner, fallback_restarts=1, ompl=snap.around.ompl)
+    approach = _approach_point(problem, clearance_m, snap.floor_m)
+    leg = problem if approach is None else replace(problem, goal_W=approach)
+    outcome = _plan(snap, leg, planner)
+    if approach is None or not outcome.is_success:
+        return outcome
+    path = np.vstack([outcome.result.path_W, problem.goal_W])
+    return replace(outcome, result=replace(outcome.result, path_W=path))
+
+
+def _plan(snap: Snapshot, problem: BoxProblem, planner: PlannerConfig) -> PlanOutcome:
+    """The planner on ``problem``; a narrow sensor tries around first (it barely sees above
+    and below), on boxes of the bounds' full height, at the height of a straight line."""
+    if snap.flat is not None:
+        flat, flat_field = snap.flat
+        flat = replace(flat, start_W=problem.start_W, goal_W=problem.goal_W)
+        around = replace(snap.around, clearance_m=planner.clearance_m)
+        if planner.clearance_m != snap.planner.clearance_m:
+            flat_field = build_field(flat, around)
+        outcome = plan_scene(flat, around, flat_field)
+        if outcome.is_success:
+            path = level(outcome.result.path_W)
+            return replace(outcome, result=replace(outcome.result, path_W=path))
+    field = snap.field if planner.clearance_m == snap.planner.clearance_m else None
+    return plan_scene(
+        problem, planner, field if field is not None else build_field(problem, planner)
+    )
+
+
+def _reachable_goal(problem: BoxProblem, floor_m: float) -> tuple[NDArray[np.float64], str | None]:
+    """The goal, or, when the map puts it closer to an obstacle than radius + floor, the
+    closest point within ``_SEARCH_M`` that keeps the floor (and why)."""
+    geometry, goal = problem.geometry, problem.goal_W
+    need = problem.vehicle_radius_m + floor_m
+    d = geometry.nearest_distance(goal)
+    if d >= need:
+        return goal, None
+    k = np.arange(-_SEARCH_M, _SEARCH_M + 1e-9, _SEARCH_STEP_M)
+    offsets = np.stack(np.meshgrid(k, k, k, indexing="ij"), axis=-1).reshape(-1, 3)
+    offsets = offsets[np.linalg.norm(offsets, axis=1) <= _SEARCH_M]
+    points = goal + offsets
+    inside = np.all(
+        (points >= problem.bounds_min_W + need) & (points <= problem.bounds_max_W - need), axis=1
+    )
+    points = points[inside]
+    ok = geometry.signed_distance(points) >= need + _MARGIN_M
+    where = f"the map puts the goal {max(d - problem.vehicle_radius_m, 0.0):.2f} m from an obstacle"
+    if not np.any(ok):
+        return goal, f"{where}; no point within {_SEARCH_M:g} m keeps the {floor_m:g} m floor"
+    free = points[ok]
+    best = free[int(np.argmin(np.linalg.norm(free - goal, axis=1)))]
+    gap = float(np.linalg.norm(best - goal))
+    return best, (
+        f"{where} (beyond the vehicle radius), below the {floor_m:g} m clearance floor: "
+        f"flying to the closest point that keeps it, {gap:.2f} m from the goal"
+    )
+
+
+def _approach_point(
+    problem: BoxProblem, clearance_m: float, floor_m: float
+) -> NDArray[np.float64] | None:
+    """Where the straight final approach to a goal closer to a surface than ``clearance_m``
+    starts: out along the surface normal to where that clearance holds, if the leg from
+    there keeps the floor; None when the goal keeps the clearance (or no such point)."""
+    geometry, goal, radius = problem.geometry, problem.goal_W, problem.vehicle_radius_m
+    d_goal = geometry.nearest_distance(goal)
+    if d_goal >= radius + clearance_m:
+        return None
+    normal = away_from_boxes(geometry, goal)
+    if normal is None:
+        return None
+    for out_m in np.arange(radius + clearance_m - d_goal + 0.1, 2.0 + 1e-9, 0.1):
+        point = goal + out_m * normal
+        if np.any(point < problem.bounds_min_W + radius + clearance_m) or np.any(
+            point > problem.bounds_max_W - radius - clearance_m
+        ):
+            return None
+        if geometry.nearest_distance(point) >= radius + clearance_m:
+            leg = sample_path(np.vstack([point, goal]), 0.05)
+            ok = np.min(geometry.signed_distance(leg)) >= min(radius + floor_m, d_goal) - 1e-6
+            return point if ok else None
+    return None
+
+
+def away_from_boxes(
+    geometry: BoxGeometry, point_W: NDArray[np.float64]
+) -> NDArray[np.float64] | None:
+    """The direction in which the distance to the boxes grows fastest at ``point_W``."""
+    h = 0.05
+    grad = np.array(
+        [
+            geometry.nearest_distance(point_W + h * e) - geometry.nearest_distance(point_W - h * e)
+            for e in np.eye(3)
+        ]
+    )
+    n = float(np.linalg.norm(grad))
+    return grad / n if n > 1e-9 else None
+
+
+def _ms(t0: float) -> float:
+    return (time.perf_counter() - t0) * 1e3
