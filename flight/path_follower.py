@@ -28,7 +28,9 @@ __all__ = ["PathFollower"]
 
 _GATE_STEP_M = 0.2  # spacing of the path samples searched for openings
 _HOLD_SHORT_M = 0.5  # how far short of a blocked stretch of path the vehicle stops
-_LOW_BEHIND_M = 0.3  # a low-clearance stretch is still slow just behind the reference
+_LOW_BEHIND_M = 0.3  # a low-clearance stretch is still slow just behind the vehicle
+_MIN_LEAD_M, _LEAD_S = 0.3, 0.5  # the reference's lead: at least this, or this much time
+_APPROACH_M, _APPROACH_MIN_M_S = 1.0, 0.15  # the final approach to an end close to rock
 
 
 class PathFollower:
@@ -70,6 +72,7 @@ class PathFollower:
         self._s = np.zeros(0)
         self._low_s = np.zeros(0)
         self._hold_s: float | None = None
+        self._approach_m_s: float | None = None
         self._s_ref = 0.0
         self._s_proj = 0.0
         self._v_ref = 0.0
@@ -77,17 +80,31 @@ class PathFollower:
         self._unseen_W: NDArray[np.float64] | None = None
 
     def set_path(
-        self, path_W: NDArray[np.float64], low_s: NDArray[np.float64] | None = None
+        self,
+        path_W: NDArray[np.float64],
+        low_s: NDArray[np.float64] | None = None,
+        end_clearance_m: float = math.inf,
     ) -> None:
         """Follow ``path_W`` (N, 3) [m, world ENU] from its start; ``low_s`` are the arc
         lengths [m] along it where it passes closer to the map than the wanted clearance
-        (flown at ``low_clearance_speed_m_s``)."""
+        (flown at ``low_clearance_speed_m_s``); ``end_clearance_m`` is the clearance at its
+        end [m]: an end that close to rock is approached at half of it per second (between
+        ``_APPROACH_MIN_M_S`` and the low-clearance speed), so a lag cannot overshoot."""
         self.path_W = path_W
         self._s = arc_lengths(path_W)
         self._s_ref = 0.0
         self._s_proj = 0.0
         self._low_s = np.zeros(0) if low_s is None else np.sort(low_s)
         self._hold_s = None
+        self._approach_m_s = (
+            float(
+                np.clip(
+                    0.5 * end_clearance_m, _APPROACH_MIN_M_S, self.config.low_clearance_speed_m_s
+                )
+            )
+            if end_clearance_m < self.config.clearance_m
+            else None
+        )
 
     def clear(self) -> None:
         """No path (until one is set)."""
@@ -120,16 +137,22 @@ class PathFollower:
         cfg = self.config
         s_end = float(self._s[-1])
         a = cfg.accel_m_s2
-        limit = min(self.cruise_speed_m_s, math.sqrt(2.0 * a * max(s_end - self._s_ref, 0.0)))
+        # stop at the end, braking gently from where the vehicle is (the reference leads it);
+        # the last _APPROACH_M to an end close to rock at no more than the approach speed
+        to_end = max(s_end - self._s_proj, 0.0)
+        limit = min(self.cruise_speed_m_s, math.sqrt(a * to_end))
+        if self._approach_m_s is not None:
+            slow_from = max(to_end - _APPROACH_M, 0.0)
+            limit = min(limit, math.sqrt(self._approach_m_s**2 + a * slow_from))
         sensing = max(self.sensor.max_range_m - cfg.stop_margin_m, 0.5)
         limit = min(limit, math.sqrt(2.0 * a * sensing))
         # turns ahead: v_i <= sqrt(a_lat / curvature_i), reachable by braking from here
         turns = turn_speed_limit(self.path_W, self._s, self._s_ref, a, cfg.lateral_accel_m_s2)
         limit = min(limit, turns)
-        ahead = self._low_s[self._low_s >= self._s_ref - _LOW_BEHIND_M]
+        ahead = self._low_s[self._low_s >= self._s_proj - _LOW_BEHIND_M]
         if len(ahead):  # slow where the path passes closer than the wanted clearance
             slow = cfg.low_clearance_speed_m_s
-            limit = min(limit, math.sqrt(slow**2 + 2.0 * a * max(ahead[0] - self._s_ref, 0.0)))
+            limit = min(limit, math.sqrt(slow**2 + 2.0 * a * max(ahead[0] - self._s_proj, 0.0)))
         if self._hold_s is not None:
             limit = min(limit, math.sqrt(2.0 * a * max(self._hold_s - self._s_ref, 0.0)))
         if self.is_narrow:  # only as fast as the seen-free path ahead allows stopping
@@ -212,7 +235,10 @@ class PathFollower:
             if self._hold_s is None
             else max(self._s_proj, min(self._hold_s, self._s[-1]))
         )
-        self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + cfg.lead_m, end)
+        # the reference leads by what the vehicle covers in _LEAD_S (at least _MIN_LEAD_M):
+        # short near the end of the path and where it is slow past rock, not to overshoot
+        lead = min(cfg.lead_m, max(_MIN_LEAD_M, self._v_ref * _LEAD_S))
+        self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + lead, end)
         target = self._point_at(self._s_ref)
         if (
             self._gate is not None

@@ -47,6 +47,18 @@ _SEARCH_STEP_M = 0.05
 _MARGIN_M = 0.02  # the substitute goal keeps the floor by this much more
 
 
+def _fibonacci_sphere(n: int) -> NDArray[np.float64]:
+    """``n`` directions spread evenly over the unit sphere."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = np.pi * (1.0 + 5.0**0.5) * i
+    r = np.sqrt(1.0 - z * z)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+_DIRECTIONS = _fibonacci_sphere(400)  # where the closest point keeping the floor is sought
+
+
 @dataclass(frozen=True)
 class Snapshot:
     """What a job plans in: the boxes near the vehicle, from ``problem.start_W`` to
@@ -156,20 +168,20 @@ def _reachable_goal(problem: BoxProblem, floor_m: float) -> tuple[NDArray[np.flo
     d = geometry.nearest_distance(goal)
     if d >= need:
         return goal, None
-    k = np.arange(-_SEARCH_M, _SEARCH_M + 1e-9, _SEARCH_STEP_M)
-    offsets = np.stack(np.meshgrid(k, k, k, indexing="ij"), axis=-1).reshape(-1, 3)
-    offsets = offsets[np.linalg.norm(offsets, axis=1) <= _SEARCH_M]
-    points = goal + offsets
-    inside = np.all(
-        (points >= problem.bounds_min_W + need) & (points <= problem.bounds_max_W - need), axis=1
-    )
-    points = points[inside]
-    ok = geometry.signed_distance(points) >= need + _MARGIN_M
     where = f"the map puts the goal {max(d - problem.vehicle_radius_m, 0.0):.2f} m from an obstacle"
-    if not np.any(ok):
+    best = None
+    for r in np.arange(_SEARCH_STEP_M, _SEARCH_M + 1e-9, _SEARCH_STEP_M):  # shells outward
+        points = goal + r * _DIRECTIONS
+        inside = np.all(
+            (points >= problem.bounds_min_W + need) & (points <= problem.bounds_max_W - need),
+            axis=1,
+        )
+        d_shell = np.where(inside, geometry.signed_distance(points), -np.inf)
+        if np.max(d_shell) >= need + _MARGIN_M:
+            best = points[int(np.argmax(d_shell))]  # the roomiest point of the nearest shell
+            break
+    if best is None:
         return goal, f"{where}; no point within {_SEARCH_M:g} m keeps the {floor_m:g} m floor"
-    free = points[ok]
-    best = free[int(np.argmin(np.linalg.norm(free - goal, axis=1)))]
     gap = float(np.linalg.norm(best - goal))
     return best, (
         f"{where} (beyond the vehicle radius), below the {floor_m:g} m clearance floor: "

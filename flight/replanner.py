@@ -196,6 +196,8 @@ class Replanner:
         assert self.goal_W is not None
         self.n_plans += 1
         if isinstance(done, Abandoned):
+            if self.failing_since_s is None and len(self.path_W) < 2:
+                self.failing_since_s = done.submitted_s  # no way on found in time
             why = f"abandoned: not done within its {done.deadline_s:g} s deadline"
             return PlanEvent(
                 now_s, position_W.copy(), self.goal_W.copy(), np.zeros((0, 3)), "ABANDONED",
@@ -285,7 +287,7 @@ class Replanner:
         points = sample_path(path_W, _LOW_STEP_M)
         clearance = self.problem.geometry.signed_distance(points) - cfg.vehicle_radius_m
         low = clearance < self.clearance_m - self.planner.tolerance_m
-        self._follower.set_path(path_W, arc_lengths(points)[low])
+        self._follower.set_path(path_W, arc_lengths(points)[low], float(clearance[-1]))
         # the path keeps its clearance within the planner's tolerance, but for the
         # approach to a goal closer to rock than that
         self.path_clearance_m = max(0.0, min(clearance_m, float(clearance[-1])))

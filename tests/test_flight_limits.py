@@ -1,0 +1,101 @@
+"""Flights at the edge: an opening narrower than the wanted clearance, a goal at a photo
+stand-off, a goal that cannot be reached (lock-step, the vehicle knows only what it sees)."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import numpy as np
+
+from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
+from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
+from outcrop.flight.flight_result import FlightResult
+from outcrop.flight.mission import Mission
+from outcrop.flight.navigator import Navigator
+from outcrop.flight.navigator_config import NavigatorConfig
+from outcrop.flight.recording import FlightRecorder
+from outcrop.flight.sim.vehicle import SimVehicle
+from outcrop.planning.scene import Scene, scene_from_dict
+
+RADIUS_M = 0.35
+
+
+def wall_scene(opening_m: float | None) -> Scene:
+    """A wall across the bounds at x = 6 (0.5 m thick), with one square opening of
+    ``opening_m`` centred at (y, z) = (0, 2), or none."""
+    obstacles = []
+    if opening_m is None:
+        obstacles.append({"type": "box", "center": [6.0, 0.0, 2.5], "size": [0.5, 8.0, 5.0]})
+    else:
+        h = opening_m / 2
+        for cy, sy, cz, sz in (
+            ((-4 - h) / 2, 4 - h, 2.5, 5.0),
+            ((4 + h) / 2, 4 - h, 2.5, 5.0),
+            (0.0, 2 * h, (2 - h) / 2, 2 - h),
+            (0.0, 2 * h, (5 + 2 + h) / 2, 3 - h),
+        ):
+            obstacles.append({"type": "box", "center": [6.0, cy, cz], "size": [0.5, sy, sz]})
+    return scene_from_dict(
+        {
+            "bounds": {"min": [-2.0, -4.0, 0.0], "max": [12.0, 4.0, 5.0]},
+            "start": [0.0, 1.0, 2.5],
+            "goal": [10.0, -1.0, 2.0],
+            "vehicle": {"radius_m": RADIUS_M},
+            "obstacles": obstacles,
+        },
+        name="wall",
+    )
+
+
+def fly(
+    scene: Scene, goal: np.ndarray, clearance_m: float = 0.5, record: Path | None = None
+) -> tuple[FlightResult, SimVehicle]:
+    """Fly to ``goal``; with ``record``, a recording there too."""
+    sensor = SceneDepthSensor(scene, DepthSensorConfig(seed=2))
+    config = NavigatorConfig(vehicle_radius_m=RADIUS_M, clearance_m=clearance_m)
+    nav = Navigator(scene.bounds_min_W, scene.bounds_max_W, sensor.model, config)
+    recorder = None if record is None else FlightRecorder(record, sensor.model, sensor.cam2body)
+    result, sim = asyncio.run(
+        fly_scene_lockstep(scene, sensor, nav, Mission.to_goal(goal), recorder=recorder)
+    )
+    if recorder is not None:
+        recorder.finish(result.to_json(), nav.occupancy)
+    return result, sim
+
+
+def test_an_opening_too_narrow_for_the_wanted_clearance_is_flown_at_less_and_said(
+    tmp_path: Path,
+) -> None:
+    scene = wall_scene(1.5)  # 1.5 m: room for 0.4 m beyond the radius, not the wanted 0.5
+    result, sim = fly(scene, scene.goal_W, record=tmp_path / "rec")
+    assert result.status == "REACHED", result.reason
+    assert sim.crash is None and result.min_clearance_m is not None
+    assert 0.2 * 0.8 <= result.min_clearance_m < 0.5
+    assert result.low_clearance_legs >= 1 and result.time_below_clearance_s > 0
+    summary = result.to_json()
+    assert summary["clearance_m"] == 0.5 and summary["clearance_floor_m"] == 0.2
+    assert summary["goal_error_m"] < 0.3
+    events = (tmp_path / "rec" / "events.jsonl").read_text()
+    assert "LOW_CLEARANCE" in events and "below the wanted 0.5 m" in events
+
+
+def test_a_goal_at_a_photo_stand_off_is_reached_slowly_without_touching() -> None:
+    scene = wall_scene(None)
+    goal = np.array([6.0 - 0.25 - 0.7, -1.0, 2.0])  # 0.7 m from the wall's face
+    result, sim = fly(scene, goal, clearance_m=0.3)
+    assert result.status == "REACHED", result.reason
+    assert sim.crash is None
+    assert result.goal_error_m is not None and result.goal_error_m < 0.3
+    track = np.array(result.track_W)
+    assert track[:, 0].max() < 6.0 - 0.25 - RADIUS_M  # never touched the wall
+    assert result.min_clearance_m is not None and result.min_clearance_m > 0.2
+
+
+def test_a_goal_behind_a_wall_across_the_bounds_ends_unreachable_with_the_reason() -> None:
+    scene = wall_scene(None)
+    result, sim = fly(scene, scene.goal_W)
+    assert result.status == "UNREACHABLE", result.reason
+    assert result.reason is not None and "clearance floor" in result.reason
+    assert sim.crash is None and result.time_s > 8.0
+    assert result.min_clearance_m is not None and result.min_clearance_m > 0.4
