@@ -14,7 +14,9 @@ Every scene keeps these promises, by construction rather than by checking afterw
   every obstacle surface and at least ``ENDPOINT_CLEARANCE_M`` (1.0 m) inside the bounds;
 - a path exists whose centre stays at least ``VEHICLE_RADIUS_M + PATH_CLEARANCE_M``
   (0.95 m) from every obstacle surface, inside the bounds (the passages the argument below
-  relies on are wider than 2 × 0.95 m, with a margin for a coarse grid search);
+  relies on are wider than 2 × 0.95 m, with a margin for a coarse grid search), but in
+  ``wall-opening``, whose narrow opening keeps ``VEHICLE_RADIUS_M + OPENING_PATH_CLEARANCE_M``
+  (0.75 m, :mod:`outcrop.planning.scenario_walls`);
 - every obstacle lies inside the bounds.
 
 The families ``thesis-2d`` and ``thesis-3d`` follow the test layouts of the thesis the
@@ -22,7 +24,8 @@ project is built from (SEED.md §2: "5 obstacles organised to block as much as p
 the straight line between start and goal"); ``forest`` follows the random-pillar forests of
 EGO-Planner (Zhou et al., "EGO-Planner: An ESDF-free Gradient-based Local Planner for
 Quadrotors", RA-L 2021); the others are the classic traps of potential-field planners
-(a U-shaped pocket, a window, a goal beside an obstacle) and a primitive outcrop face.
+(a U-shaped pocket, a window, a goal beside an obstacle), a primitive outcrop face and a
+wall with one narrow opening (``wall-opening``).
 
 Examples
 --------
@@ -56,6 +59,7 @@ from outcrop.planning.scenario_shapes import (
     rounded,
     sphere,
 )
+from outcrop.planning.scenario_walls import wall_opening
 
 __all__ = [
     "ENDPOINT_CLEARANCE_M",
@@ -84,6 +88,7 @@ FAMILIES: Final[tuple[str, ...]] = (
     "window",
     "goal-beside-obstacle",
     "outcrop",
+    "wall-opening",
 )
 """Names of the scene families, in the order they are documented."""
 
@@ -363,4 +368,5 @@ _GENERATORS: Final[dict[str, Callable[[np.random.Generator], Layout]]] = {
     "window": _window,
     "goal-beside-obstacle": _goal_beside_obstacle,
     "outcrop": _outcrop,
+    "wall-opening": wall_opening,
 }

@@ -27,6 +27,7 @@ SEEDS = range(5)
 PATH_CENTRE_CLEARANCE_M = VEHICLE_RADIUS_M + PATH_CLEARANCE_M  # 0.95 m
 ENDPOINT_CENTRE_CLEARANCE_M = VEHICLE_RADIUS_M + ENDPOINT_CLEARANCE_M  # 1.35 m
 BLOCKED_BY_DESIGN = ("thesis-2d", "thesis-3d", "u-trap", "window", "outcrop")
+NARROW_BY_DESIGN = ("wall-opening",)  # less path clearance: tests/test_scenario_walls.py
 
 
 def surface_distance(obstacle: dict, points: np.ndarray) -> np.ndarray:
@@ -72,13 +73,16 @@ def half_extent(obstacle: dict) -> np.ndarray:
     return np.array([r, r, h])
 
 
-def is_solvable(scene: dict, cell_m: float = 0.25) -> bool:
-    """True when a grid path joins start and goal keeping 0.95 m from every surface."""
+def is_solvable(
+    scene: dict, cell_m: float = 0.25, centre_clearance_m: float = PATH_CENTRE_CLEARANCE_M
+) -> bool:
+    """True when a grid path joins start and goal keeping ``centre_clearance_m`` (by
+    default the 0.95 m the scenes promise) from every surface."""
     lo = np.asarray(scene["bounds"]["min"]) + VEHICLE_RADIUS_M
     hi = np.asarray(scene["bounds"]["max"]) - VEHICLE_RADIUS_M
     shape = np.floor((hi - lo) / cell_m).astype(int) + 1
     axes = [lo[k] + cell_m * np.arange(shape[k]) for k in range(3)]
-    threshold_m = PATH_CENTRE_CLEARANCE_M + 0.5 * cell_m
+    threshold_m = centre_clearance_m + 0.5 * cell_m
     occupied = np.zeros(shape, dtype=bool)
     for ob in scene["obstacles"]:
         reach = half_extent(ob) + threshold_m
@@ -112,7 +116,7 @@ def segment_clearance(scene: dict, step_m: float = 0.02) -> float:
 # ----------------------------------------------------------------------------------------
 
 
-def test_families_are_the_documented_eight_in_order() -> None:
+def test_families_are_the_documented_nine_in_order() -> None:
     assert FAMILIES == (
         "thesis-2d",
         "thesis-3d",
@@ -122,6 +126,7 @@ def test_families_are_the_documented_eight_in_order() -> None:
         "window",
         "goal-beside-obstacle",
         "outcrop",
+        "wall-opening",
     )
 
 
@@ -182,7 +187,7 @@ def test_obstacles_lie_inside_the_bounds(family: str, seed: int) -> None:
         assert np.all(c - h >= lo - 1e-9) and np.all(c + h <= hi + 1e-9), ob
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", [f for f in FAMILIES if f not in NARROW_BY_DESIGN])
 @pytest.mark.parametrize("seed", SEEDS)
 def test_scene_is_solvable_with_the_promised_clearance(family: str, seed: int) -> None:
     assert is_solvable(generate(family, seed))
