@@ -1,11 +1,14 @@
 """The default planner and the one entry point that plans a scene with any planner.
 
 Default (``safe-zone``): the safe-zone planner on the sigmoid field; when it is stuck (no
-progress over a window, or its step budget spent) OMPL plans from where it got stuck (the
-last point of its path that still has the requested true clearance) to the goal and the two
-paths are spliced.  The result is shortcut and smoothed against boxes that cover the true
-geometry, and finally checked against the true geometry itself; a path that fails that
-check is replaced by an OMPL path from the start.  The JSON of ``outcrop plan`` is
+progress over a window, or its step budget spent), or its path fails the final check, the
+clearance grid (``outcrop.planning.clearance_grid``: A* over nodes whose true distances
+prove every edge) plans the whole query, which finds narrow openings in milliseconds;
+when the grid has no path either, OMPL plans from where the safe-zone planner got stuck
+(the last point of its path that still has the requested true clearance) to the goal and
+the two paths are spliced.  The result is shortcut and smoothed against boxes that cover
+the true geometry, and finally checked against the true geometry itself; a path that
+fails that check is replaced by an OMPL path from the start.  The JSON of ``outcrop plan`` is
 :meth:`PlanOutcome.to_json`.
 """
 
@@ -20,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from outcrop.planning.box_geometry import BoxProblem
+from outcrop.planning.clearance_grid import GridConfig, plan_grid
 from outcrop.planning.field import FieldConfig, SigmoidField, segments_clear
 from outcrop.planning.gradient import GradientConfig, plan_gradient
 from outcrop.planning.metrics import PathMetrics, path_length, path_metrics, sample_path
@@ -52,7 +56,8 @@ class PlannerConfig:
     max_boxes : int
         Box budget of the automatic resolution.
     fallback : bool
-        ``safe-zone`` only: fall back to OMPL when stuck (off = the thesis's planner alone).
+        ``safe-zone`` only: fall back to the clearance grid, then OMPL, when stuck (off =
+        the thesis's planner alone).
     fallback_restarts : int
         OMPL runs from the start (consecutive seeds) beside the spliced one in a fallback;
         the shortest post-processed path wins.
@@ -74,6 +79,7 @@ class PlannerConfig:
     safe_zone: SafeZoneConfig = dc_field(default_factory=SafeZoneConfig)
     gradient: GradientConfig = dc_field(default_factory=GradientConfig)
     moving_points: MovingPointsConfig = dc_field(default_factory=MovingPointsConfig)
+    grid: GridConfig = dc_field(default_factory=GridConfig)
     ompl: OmplConfig = dc_field(default_factory=OmplConfig)
 
     def __post_init__(self) -> None:
@@ -257,6 +263,14 @@ def _default(scene: Problem, fld: SigmoidField, cfg: PlannerConfig, required: fl
         final = _postprocess(raw.path_W, fld, cfg, box_distance)
         if _clearance_ok(scene, fld, final, required - cfg.tolerance_m):
             return PlanResult(PlanStatus.EXACT, "safe-zone", final, None, None, 0.0, raw.iterations)
+    grid = _grid(scene, cfg, box_distance)
+    if grid.is_exact:
+        final = _postprocess(grid.path_W, fld, cfg, box_distance)
+        if not _clearance_ok(scene, fld, final, required - cfg.tolerance_m):
+            final = grid.path_W  # the grid's own path has the clearance
+        iterations = raw.iterations + grid.iterations
+        return PlanResult(PlanStatus.EXACT, "safe-zone", final, None, "grid", 0.0, iterations)
+    if raw.is_exact:
         # the field-following path grazed the true geometry: OMPL plans the whole query
         attempts = _restarts(scene, cfg, required)
     else:
@@ -272,8 +286,22 @@ def _default(scene: Problem, fld: SigmoidField, cfg: PlannerConfig, required: fl
         ok = _clearance_ok(scene, fld, final, required - cfg.tolerance_m)
         finals.append(final if ok else attempt.path_W)  # OMPL's own path has the clearance
     best = min(finals, key=path_length)
-    iterations = raw.iterations + sum(a.iterations for a in attempts)
+    iterations = raw.iterations + grid.iterations + sum(a.iterations for a in attempts)
     return PlanResult(PlanStatus.EXACT, "safe-zone", best, None, cfg.ompl.planner, 0.0, iterations)
+
+
+def _grid(scene: Problem, cfg: PlannerConfig, min_distance_m: float) -> PlanResult:
+    """The clearance grid over the obstacles' extent, on the problem's true distances."""
+    if isinstance(scene, BoxProblem):
+        lo, hi = scene.geometry.boxes
+        none = (np.full(3, np.inf), np.full(3, -np.inf))
+        extent = (lo.min(axis=0), hi.max(axis=0)) if len(lo) else none
+    else:
+        extent = (scene.geometry.obstacles_min_W, scene.geometry.obstacles_max_W)
+    return plan_grid(
+        scene.geometry.signed_distance, scene.start_W, scene.goal_W, scene.bounds_min_W,
+        scene.bounds_max_W, min_distance_m, cfg.grid, extent,
+    )  # fmt: skip
 
 
 def _restarts(scene: Problem, cfg: PlannerConfig, required: float) -> list[PlanResult]:

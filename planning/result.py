@@ -36,7 +36,8 @@ class PlanResult:
     reason : str or None
         One line saying why the status is not EXACT (None when EXACT).
     fallback : str or None
-        The OMPL planner the default planner fell back to, or None.
+        What the default planner fell back to: ``"grid"`` (the clearance grid) or the OMPL
+        planner; None when the safe-zone planner alone found the path.
     time_ms : float
         Wall-clock planning time [ms].
     iterations : int

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import SCENES
 
+from outcrop.planning.box_geometry import BoxGeometry, BoxProblem
+from outcrop.planning.clearance_grid import GridConfig
 from outcrop.planning.metrics import path_metrics
 from outcrop.planning.planner import PlannerConfig, build_field, plan_scene
 from outcrop.planning.result import PlanStatus
@@ -13,6 +17,7 @@ from outcrop.planning.scenarios import generate
 from outcrop.planning.scene import load_scene, scene_from_dict
 
 CLEARANCE = 0.5
+NARROW_CLEARANCE = 0.3  # what a 1.6 m opening admits beside the 0.35 m radius (0.45 m)
 
 
 def check_success(scene, outcome, clearance=CLEARANCE):
@@ -31,13 +36,41 @@ def test_bundled_scenes_plan_with_the_requested_clearance(name):
     check_success(scene, plan_scene(scene))
 
 
-def test_a_u_trap_needs_the_ompl_fallback_and_gets_out():
+def test_a_u_trap_needs_a_fallback_and_gets_out():
     scene = scene_from_dict(generate("u-trap", 0))
     alone = plan_scene(scene, PlannerConfig(fallback=False, postprocess=False))
     assert alone.result.status in (PlanStatus.LOCAL_MINIMUM, PlanStatus.TIMEOUT)
     outcome = plan_scene(scene)
+    assert outcome.result.fallback == "grid"
+    check_success(scene, outcome)
+    # a grid that gives up at once leaves it to OMPL
+    no_grid = PlannerConfig(grid=GridConfig(max_expansions=1))
+    outcome = plan_scene(scene, no_grid)
     assert outcome.result.fallback == "rrt-connect"
     check_success(scene, outcome)
+
+
+@pytest.mark.parametrize("seed", [301, 302, 303])
+def test_a_narrow_opening_is_passed_through_the_grid_as_scene_and_as_boxes(seed):
+    scene = scene_from_dict(generate("wall-opening", seed))
+    cfg = PlannerConfig(clearance_m=NARROW_CLEARANCE)
+    alone = plan_scene(scene, replace(cfg, fallback=False, postprocess=False))
+    assert not alone.result.is_exact  # the safe-zone planner is stuck at the wall
+    outcome = plan_scene(scene, cfg)
+    assert outcome.result.fallback == "grid"
+    check_success(scene, outcome, clearance=NARROW_CLEARANCE)
+    # the same wall as boxes of a map at 0.1 m, as the navigator plans it
+    lo, hi = scene.geometry.field_boxes(0.1)
+    reach = scene.vehicle_radius_m + NARROW_CLEARANCE + 1.0
+    boxes = BoxProblem(
+        scene.bounds_min_W, scene.bounds_max_W, scene.start_W, scene.goal_W,
+        scene.vehicle_radius_m, BoxGeometry(lo, hi, reach),
+    )  # fmt: skip
+    outcome = plan_scene(boxes, cfg)
+    assert outcome.result.fallback in (None, "grid")
+    check_success(scene, outcome, clearance=NARROW_CLEARANCE)  # measured from the boxes
+    wall = path_metrics(outcome.result.path_W, scene.geometry.signed_distance, 0.35)
+    assert wall.min_clearance_m >= NARROW_CLEARANCE - 0.05  # and from the wall they cover
 
 
 @pytest.mark.parametrize("family", ["forest", "window", "outcrop", "thesis-3d"])

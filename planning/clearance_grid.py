@@ -1,0 +1,329 @@
+"""A* on a grid of clearance-checked nodes: a cheap global planner for narrow passages.
+
+Nodes are the points of a uniform grid of spacing s inside the bounds (shrunk by the
+required centre distance m, the clearance the field keeps from the bounds); each stores a
+lower bound d of its distance to the obstacles.  Edges join the 26 neighbours.  An edge
+a → b of length ℓ is taken when
+
+    min(d(a), d(b))² − ℓ² / 4 ≥ m²,
+
+which proves the whole segment keeps m from every obstacle, without sampling it: if q is
+the obstacle point nearest to a point p of the segment, a and b both lie at least
+min(d(a), d(b)) from q, and a segment whose ends lie outside a ball of radius r passes
+at least √(r² − ℓ²/4) from its centre.  Start and goal join nodes within two cells by the
+same test.  A passage is found when its band of valid nodes (its width less
+2 √(m² + s²/4)) holds a line of nodes: a 1.6 m opening at m = 0.625 m leaves 0.3 m,
+more than the default s = 0.25 m.
+
+The distances come from the caller's 1-Lipschitz function (a true distance, possibly
+capped), evaluated coarse to fine: at the centre c of a block of B³ nodes with
+half-diagonal h, d(c) − h bounds every node of the block from below and d(c) + h from
+above, so a block wholly far from (or wholly inside) the obstacles is settled by one
+query; only blocks near the dilated obstacle surfaces are evaluated node by node.  Beyond
+the obstacles' extent grown by m plus two cells every node is valid, so the grid covers
+only that region (and the start and goal) within the bounds: a path around the obstacles
+through the free space outside it can be moved onto the region's boundary.
+
+References: Hart, Nilsson & Raphael, "A formal basis for the heuristic determination of
+minimum cost paths", IEEE TSSC 1968 (A*); Hart, "Sphere tracing", The Visual Computer
+1996 (Lipschitz bounds of a distance).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from outcrop.planning.result import PlanResult, PlanStatus
+
+__all__ = ["GridConfig", "plan_grid"]
+
+DistanceFn = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+"""(N, 3) points, metres, world ENU → (N,) distance to the nearest obstacle [m], 1-Lipschitz."""
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """Parameters of the clearance grid.
+
+    Attributes
+    ----------
+    cell_m : float
+        Node spacing s [m]; a passage is found when its width exceeds 2 √(m² + s²/4) + s.
+    max_nodes : int
+        Node budget; a larger region spaces its nodes wider (and may miss a passage).
+    block_nodes : int
+        B, nodes along each edge of a block settled by one distance query.
+    heuristic_weight : float
+        ε ≥ 1 of weighted A* (f = g + ε h): the grid path is at most ε times the shortest
+        one, and a wall between start and goal is searched along its face rather than
+        through the whole half-space before it.
+    max_expansions : int
+        A* expansions before the search gives up (TIMEOUT).
+    """
+
+    cell_m: float = 0.25
+    max_nodes: int = 2_000_000
+    block_nodes: int = 4
+    heuristic_weight: float = 2.0
+    max_expansions: int = 500_000
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.cell_m) and self.cell_m > 0):
+            raise ValueError(f"GridConfig.cell_m must be finite and > 0, got {self.cell_m!r}")
+        if not (math.isfinite(self.heuristic_weight) and self.heuristic_weight >= 1):
+            raise ValueError(
+                "GridConfig.heuristic_weight must be finite and >= 1, "
+                f"got {self.heuristic_weight!r}"
+            )
+        for name in ("max_nodes", "block_nodes", "max_expansions"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"GridConfig.{name} must be >= 1, got {getattr(self, name)}")
+
+
+def plan_grid(
+    distance_fn: DistanceFn,
+    start_W: ArrayLike,
+    goal_W: ArrayLike,
+    bounds_min_W: ArrayLike,
+    bounds_max_W: ArrayLike,
+    min_distance_m: float,
+    config: GridConfig | None = None,
+    extent_W: tuple[ArrayLike, ArrayLike] | None = None,
+) -> PlanResult:
+    """The shortest grid path from start to goal that keeps ``min_distance_m``.
+
+    Parameters
+    ----------
+    distance_fn : callable, (N, 3) float64 -> (N,) float64 [m]
+        Distance to the nearest obstacle surface (a 1-Lipschitz lower bound of it).
+    start_W, goal_W : array-like, shape (3,), metres, world ENU
+        Both at least ``min_distance_m`` from every obstacle.
+    bounds_min_W, bounds_max_W : array-like, shape (3,), metres, world ENU
+        The nodes keep ``min_distance_m`` from these too.
+    min_distance_m : float
+        Centre distance m every segment of the path keeps from the obstacles [m].
+    config : GridConfig, optional
+    extent_W : (lo (3,), hi (3,)), metres, world ENU, optional
+        Box around every obstacle; the grid covers it (grown by m plus two cells), the
+        start and the goal.  None covers the bounds.
+
+    Returns
+    -------
+    PlanResult
+        EXACT with the path (start, nodes, goal), every segment proven to keep
+        ``min_distance_m``; LOCAL_MINIMUM when no grid path exists (none may still exist
+        between the nodes), TIMEOUT when ``max_expansions`` ran out.
+    """
+    cfg = config or GridConfig()
+    t0 = time.perf_counter()
+    start = np.asarray(start_W, dtype=np.float64).reshape(3)
+    goal = np.asarray(goal_W, dtype=np.float64).reshape(3)
+    m = float(min_distance_m)
+    lo = np.asarray(bounds_min_W, dtype=np.float64) + m
+    hi = np.asarray(bounds_max_W, dtype=np.float64) - m
+    if extent_W is not None:
+        grow = m + 2.0 * cfg.cell_m
+        ends = np.stack([start, goal])
+        lo = np.maximum(lo, np.minimum(np.asarray(extent_W[0]) - grow, ends.min(axis=0)))
+        hi = np.minimum(hi, np.maximum(np.asarray(extent_W[1]) + grow, ends.max(axis=0)))
+
+    def failed(
+        reason: str, status: PlanStatus = PlanStatus.LOCAL_MINIMUM, n: int = 0
+    ) -> PlanResult:
+        ms = (time.perf_counter() - t0) * 1e3
+        return PlanResult(status, "grid", np.stack([start]), reason, None, ms, n)
+
+    if np.any(hi < lo):
+        return failed("the bounds leave no room for the required clearance")
+    cell = max(cfg.cell_m, float(np.cbrt(np.prod(hi - lo + cfg.cell_m) / cfg.max_nodes)))
+    shape = (np.floor((hi - lo) / cell + 1e-9).astype(np.int64) + 1).tolist()
+    dist = _node_distances(distance_fn, lo, cell, tuple(shape), m, cfg.block_nodes)
+    ends_d = distance_fn(np.stack([start, goal]))
+    thresholds = np.sqrt(m * m + (cell * np.sqrt([1.0, 2.0, 3.0])) ** 2 / 4.0)
+    last, parent, expansions = _astar(
+        dist, lo, cell, start, goal, float(ends_d[0]), float(ends_d[1]), m * m, thresholds,
+        cfg.heuristic_weight, cfg.max_expansions,
+    )  # fmt: skip
+    if last == -1:
+        return failed(f"no grid path at {cell:.3g} m spacing", n=expansions)
+    if last == -2:
+        reason = f"{cfg.max_expansions} grid expansions used up"
+        return failed(reason, PlanStatus.TIMEOUT, expansions)
+    nodes = []
+    while last >= 0:
+        nodes.append(last)
+        last = parent[last]
+    ijk = np.stack(np.unravel_index(np.array(nodes[::-1]), tuple(shape)), axis=1)
+    path = np.vstack([start, _drop_collinear(lo + ijk * cell), goal])
+    ms = (time.perf_counter() - t0) * 1e3
+    return PlanResult(PlanStatus.EXACT, "grid", path, None, None, ms, expansions)
+
+
+def _node_distances(
+    distance_fn: DistanceFn,
+    lo: NDArray[np.float64],
+    cell: float,
+    shape: tuple[int, int, int],
+    m: float,
+    b: int,
+) -> NDArray[np.float64]:
+    """Lower bounds of the nodes' distances, shape ``shape``; −1 where a node is known to
+    be too close for any edge (coarse to fine, see the module docstring)."""
+    nb = [-(-n // b) for n in shape]
+    axes = [lo[a] + (np.arange(nb[a]) * b + 0.5 * (b - 1)) * cell for a in range(3)]
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    d_c = distance_fn(centres).reshape(nb)
+    half = 0.5 * (b - 1) * cell * math.sqrt(3.0)
+    t_min = math.sqrt(m * m + cell * cell / 4.0)
+    t_max = math.sqrt(m * m + 3.0 * cell * cell / 4.0)
+    blocks = np.where(d_c + half < t_min, -1.0, d_c - half)
+    out = np.broadcast_to(blocks[:, :, :, None, None, None], (*nb, b, b, b)).copy()
+    mixed = np.argwhere((d_c + half >= t_min) & (d_c - half < t_max))
+    if len(mixed):
+        offsets = np.stack(np.meshgrid(*[np.arange(b)] * 3, indexing="ij"), axis=-1)
+        pts = lo + ((mixed * b)[:, None, None, None, :] + offsets) * cell
+        d = distance_fn(pts.reshape(-1, 3)).reshape(-1, b, b, b)
+        out[mixed[:, 0], mixed[:, 1], mixed[:, 2]] = d
+    full = out.transpose(0, 3, 1, 4, 2, 5).reshape(nb[0] * b, nb[1] * b, nb[2] * b)
+    return np.ascontiguousarray(full[: shape[0], : shape[1], : shape[2]])
+
+
+def _drop_collinear(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The points where the grid path turns (and its ends)."""
+    if len(points) <= 2:
+        return points
+    step = np.diff(points, axis=0)
+    turns = np.any(np.abs(step[1:] - step[:-1]) > 1e-9, axis=1)
+    return points[np.concatenate([[True], turns, [True]])]
+
+
+@numba.njit(cache=True)
+def _push(keys, vals, size, key, val):  # pragma: no cover - compiled
+    """Push onto the binary min-heap (keys, vals)[:size]; returns the arrays (doubled when
+    full) and the new size."""
+    if size == keys.size:
+        keys = np.concatenate((keys, np.empty_like(keys)))
+        vals = np.concatenate((vals, np.empty_like(vals)))
+    i = size
+    while i > 0:
+        up = (i - 1) // 2
+        if keys[up] <= key:
+            break
+        keys[i], vals[i] = keys[up], vals[up]
+        i = up
+    keys[i], vals[i] = key, val
+    return keys, vals, size + 1
+
+
+@numba.njit(cache=True)
+def _pop(keys, vals, size):  # pragma: no cover - compiled
+    """Pop the smallest key; returns (key, value, new size)."""
+    key, val = keys[0], vals[0]
+    size -= 1
+    last_k, last_v = keys[size], vals[size]
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            break
+        if child + 1 < size and keys[child + 1] < keys[child]:
+            child += 1
+        if keys[child] >= last_k:
+            break
+        keys[i], vals[i] = keys[child], vals[child]
+        i = child
+    if size > 0:
+        keys[i], vals[i] = last_k, last_v
+    return key, val, size
+
+
+@numba.njit(cache=True)
+def _astar(
+    dist, lo, cell, start, goal, d_start, d_goal, m2, thresholds, weight, max_expansions
+):  # fmt: skip  # pragma: no cover - compiled
+    """Weighted A* (f = g + weight · h) from the nodes the start joins to the goal; returns
+    (last node, parents, expansions), last = −1 when there is no path and −2 when the
+    budget ran out first."""
+    nx, ny, nz = dist.shape
+    flat = dist.ravel()
+    n = flat.size
+    g = np.full(n, np.inf)
+    parent = np.full(n, -1, dtype=np.int64)
+    closed = np.zeros(n, dtype=np.bool_)
+    offsets = np.empty((26, 4), dtype=np.int64)
+    k = 0
+    for di in range(-1, 2):
+        for dj in range(-1, 2):
+            for dk in range(-1, 2):
+                if di != 0 or dj != 0 or dk != 0:
+                    offsets[k, 0], offsets[k, 1], offsets[k, 2] = di, dj, dk
+                    offsets[k, 3] = abs(di) + abs(dj) + abs(dk) - 1
+                    k += 1
+    keys = np.empty(1024)
+    vals = np.empty(1024, dtype=np.int64)
+    size = 0
+    # the start joins the nodes within two cells that pass the chord test
+    base = np.floor((start - lo) / cell)
+    for di in range(-1, 3):
+        for dj in range(-1, 3):
+            for dk in range(-1, 3):
+                i, j, kk = int(base[0]) + di, int(base[1]) + dj, int(base[2]) + dk
+                if i < 0 or j < 0 or kk < 0 or i >= nx or j >= ny or kk >= nz:
+                    continue
+                u = (i * ny + j) * nz + kk
+                px, py, pz = lo[0] + i * cell, lo[1] + j * cell, lo[2] + kk * cell
+                ell = math.sqrt((px - start[0]) ** 2 + (py - start[1]) ** 2 + (pz - start[2]) ** 2)
+                dm = min(d_start, flat[u])
+                if dm >= 0 and dm * dm - 0.25 * ell * ell >= m2 and ell < g[u]:
+                    g[u] = ell
+                    h = math.sqrt((px - goal[0]) ** 2 + (py - goal[1]) ** 2 + (pz - goal[2]) ** 2)
+                    keys, vals, size = _push(keys, vals, size, ell + weight * h, u)
+    best = np.inf
+    best_node = -1
+    reach = 2.0 * math.sqrt(3.0) * cell
+    expansions = 0
+    while size > 0:
+        f, u, size = _pop(keys, vals, size)
+        if closed[u]:
+            continue
+        if f >= best:
+            break
+        if expansions >= max_expansions:
+            return (best_node if best_node >= 0 else -2), parent, expansions
+        closed[u] = True
+        expansions += 1
+        i = u // (ny * nz)
+        j = (u // nz) % ny
+        kk = u % nz
+        px, py, pz = lo[0] + i * cell, lo[1] + j * cell, lo[2] + kk * cell
+        du = flat[u]
+        ell = math.sqrt((px - goal[0]) ** 2 + (py - goal[1]) ** 2 + (pz - goal[2]) ** 2)
+        dm = min(d_goal, du)
+        if ell <= reach and dm >= 0 and dm * dm - 0.25 * ell * ell >= m2 and g[u] + ell < best:
+            best = g[u] + ell
+            best_node = u
+        for e in range(26):
+            thr = thresholds[offsets[e, 3]]
+            if du < thr:
+                continue
+            a, b, c = i + offsets[e, 0], j + offsets[e, 1], kk + offsets[e, 2]
+            if a < 0 or b < 0 or c < 0 or a >= nx or b >= ny or c >= nz:
+                continue
+            v = (a * ny + b) * nz + c
+            if closed[v] or flat[v] < thr:
+                continue
+            ng = g[u] + cell * math.sqrt(offsets[e, 3] + 1.0)
+            if ng < g[v]:
+                g[v] = ng
+                parent[v] = u
+                qx, qy, qz = lo[0] + a * cell, lo[1] + b * cell, lo[2] + c * cell
+                h = math.sqrt((qx - goal[0]) ** 2 + (qy - goal[1]) ** 2 + (qz - goal[2]) ** 2)
+                keys, vals, size = _push(keys, vals, size, ng + weight * h, v)
+    return best_node, parent, expansions
