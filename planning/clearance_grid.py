@@ -13,13 +13,14 @@ min(d(a), d(b)) from q, and a segment whose ends lie outside a ball of radius r 
 at least √(r² − ℓ²/4) from its centre.  Start and goal join nodes within two cells by the
 same test.  A passage is found when its band of valid nodes (its width less
 2 √(m² + s²/4)) holds a line of nodes: a 1.6 m opening at m = 0.625 m leaves 0.3 m,
-more than the default s = 0.25 m.
+more than the finest default s = 0.25 m; a coarser grid is tried first.
 
 The distances come from the caller's 1-Lipschitz function (a true distance, possibly
-capped), evaluated coarse to fine: at the centre c of a block of B³ nodes with
-half-diagonal h, d(c) − h bounds every node of the block from below and d(c) + h from
-above, so a block wholly far from (or wholly inside) the obstacles is settled by one
-query; only blocks near the dilated obstacle surfaces are evaluated node by node.  Beyond
+capped), evaluated coarse to fine: at the centre c of a block of nodes with half-diagonal
+h, d(c) − h bounds every node of the block from below and d(c) + h from above, so a block
+wholly far from (or wholly inside) the obstacles is settled by one query; a block that is
+not splits into eight, so only nodes near the dilated obstacle surfaces are queried one
+by one.  Beyond
 the obstacles' extent grown by m plus two cells every node is valid, so the grid covers
 only that region (and the start and goal) within the bounds: a path around the obstacles
 through the free space outside it can be moved onto the region's boundary.
@@ -54,12 +55,15 @@ class GridConfig:
 
     Attributes
     ----------
-    cell_m : float
-        Node spacing s [m]; a passage is found when its width exceeds 2 √(m² + s²/4) + s.
+    cells_m : tuple of float
+        Node spacings s tried in turn until one has a path [m]: a coarse grid is cheap
+        where passages are wide; a passage is found when its width exceeds
+        2 √(m² + s²/4) + s.
     max_nodes : int
         Node budget; a larger region spaces its nodes wider (and may miss a passage).
-    block_nodes : int
-        B, nodes along each edge of a block settled by one distance query.
+    levels : int
+        The first blocks settled by one distance query are 2**levels nodes on a side; a
+        block that is not settled splits into eight, down to single nodes.
     heuristic_weight : float
         ε ≥ 1 of weighted A* (f = g + ε h): the grid path is at most ε times the shortest
         one, and a wall between start and goal is searched along its face rather than
@@ -68,23 +72,27 @@ class GridConfig:
         A* expansions before the search gives up (TIMEOUT).
     """
 
-    cell_m: float = 0.25
+    cells_m: tuple[float, ...] = (0.5, 0.25)
     max_nodes: int = 2_000_000
-    block_nodes: int = 4
+    levels: int = 3
     heuristic_weight: float = 2.0
     max_expansions: int = 500_000
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.cell_m) and self.cell_m > 0):
-            raise ValueError(f"GridConfig.cell_m must be finite and > 0, got {self.cell_m!r}")
+        if not self.cells_m or not all(math.isfinite(c) and c > 0 for c in self.cells_m):
+            raise ValueError(
+                f"GridConfig.cells_m must be spacings that are finite and > 0, got {self.cells_m!r}"
+            )
         if not (math.isfinite(self.heuristic_weight) and self.heuristic_weight >= 1):
             raise ValueError(
                 "GridConfig.heuristic_weight must be finite and >= 1, "
                 f"got {self.heuristic_weight!r}"
             )
-        for name in ("max_nodes", "block_nodes", "max_expansions"):
+        for name in ("max_nodes", "max_expansions"):
             if getattr(self, name) < 1:
                 raise ValueError(f"GridConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.levels < 0:
+            raise ValueError(f"GridConfig.levels must be >= 0, got {self.levels}")
 
 
 def plan_grid(
@@ -117,53 +125,54 @@ def plan_grid(
     Returns
     -------
     PlanResult
-        EXACT with the path (start, nodes, goal), every segment proven to keep
-        ``min_distance_m``; LOCAL_MINIMUM when no grid path exists (none may still exist
-        between the nodes), TIMEOUT when ``max_expansions`` ran out.
+        EXACT with the path (start, nodes, goal) of the first spacing that has one, every
+        segment proven to keep ``min_distance_m``; else LOCAL_MINIMUM when the last grid
+        has no path (none may still exist between its nodes), TIMEOUT when its
+        ``max_expansions`` ran out.  ``iterations`` counts the expansions of all grids.
     """
     cfg = config or GridConfig()
     t0 = time.perf_counter()
     start = np.asarray(start_W, dtype=np.float64).reshape(3)
     goal = np.asarray(goal_W, dtype=np.float64).reshape(3)
     m = float(min_distance_m)
-    lo = np.asarray(bounds_min_W, dtype=np.float64) + m
-    hi = np.asarray(bounds_max_W, dtype=np.float64) - m
-    if extent_W is not None:
-        grow = m + 2.0 * cfg.cell_m
-        ends = np.stack([start, goal])
-        lo = np.maximum(lo, np.minimum(np.asarray(extent_W[0]) - grow, ends.min(axis=0)))
-        hi = np.minimum(hi, np.maximum(np.asarray(extent_W[1]) + grow, ends.max(axis=0)))
-
-    def failed(
-        reason: str, status: PlanStatus = PlanStatus.LOCAL_MINIMUM, n: int = 0
-    ) -> PlanResult:
-        ms = (time.perf_counter() - t0) * 1e3
-        return PlanResult(status, "grid", np.stack([start]), reason, None, ms, n)
-
-    if np.any(hi < lo):
-        return failed("the bounds leave no room for the required clearance")
-    cell = max(cfg.cell_m, float(np.cbrt(np.prod(hi - lo + cfg.cell_m) / cfg.max_nodes)))
-    shape = (np.floor((hi - lo) / cell + 1e-9).astype(np.int64) + 1).tolist()
-    dist = _node_distances(distance_fn, lo, cell, tuple(shape), m, cfg.block_nodes)
     ends_d = distance_fn(np.stack([start, goal]))
-    thresholds = np.sqrt(m * m + (cell * np.sqrt([1.0, 2.0, 3.0])) ** 2 / 4.0)
-    last, parent, expansions = _astar(
-        dist, lo, cell, start, goal, float(ends_d[0]), float(ends_d[1]), m * m, thresholds,
-        cfg.heuristic_weight, cfg.max_expansions,
-    )  # fmt: skip
-    if last == -1:
-        return failed(f"no grid path at {cell:.3g} m spacing", n=expansions)
-    if last == -2:
-        reason = f"{cfg.max_expansions} grid expansions used up"
-        return failed(reason, PlanStatus.TIMEOUT, expansions)
-    nodes = []
-    while last >= 0:
-        nodes.append(last)
-        last = parent[last]
-    ijk = np.stack(np.unravel_index(np.array(nodes[::-1]), tuple(shape)), axis=1)
-    path = np.vstack([start, _drop_collinear(lo + ijk * cell), goal])
+    expansions = 0
+    status, reason = PlanStatus.LOCAL_MINIMUM, "no grid spacing tried"
+    for cell_m in cfg.cells_m:
+        lo = np.asarray(bounds_min_W, dtype=np.float64) + m
+        hi = np.asarray(bounds_max_W, dtype=np.float64) - m
+        if extent_W is not None:
+            grow = m + 2.0 * cell_m
+            ends = np.stack([start, goal])
+            lo = np.maximum(lo, np.minimum(np.asarray(extent_W[0]) - grow, ends.min(axis=0)))
+            hi = np.minimum(hi, np.maximum(np.asarray(extent_W[1]) + grow, ends.max(axis=0)))
+        if np.any(hi < lo):
+            reason = "the bounds leave no room for the required clearance"
+            break
+        cell = max(cell_m, float(np.cbrt(np.prod(hi - lo + cell_m) / cfg.max_nodes)))
+        shape = tuple((np.floor((hi - lo) / cell + 1e-9).astype(np.int64) + 1).tolist())
+        dist = _node_distances(distance_fn, lo, cell, shape, m, cfg.levels)
+        thresholds = np.sqrt(m * m + (cell * np.sqrt([1.0, 2.0, 3.0])) ** 2 / 4.0)
+        last, parent, n = _astar(
+            dist, lo, cell, start, goal, float(ends_d[0]), float(ends_d[1]), m * m,
+            thresholds, cfg.heuristic_weight, cfg.max_expansions,
+        )  # fmt: skip
+        expansions += n
+        if last >= 0:
+            nodes = []
+            while last >= 0:
+                nodes.append(last)
+                last = parent[last]
+            ijk = np.stack(np.unravel_index(np.array(nodes[::-1]), shape), axis=1)
+            path = np.vstack([start, _drop_collinear(lo + ijk * cell), goal])
+            ms = (time.perf_counter() - t0) * 1e3
+            return PlanResult(PlanStatus.EXACT, "grid", path, None, None, ms, expansions)
+        if last == -1:
+            status, reason = PlanStatus.LOCAL_MINIMUM, f"no grid path at {cell:.3g} m spacing"
+        else:
+            status, reason = PlanStatus.TIMEOUT, f"{cfg.max_expansions} grid expansions used up"
     ms = (time.perf_counter() - t0) * 1e3
-    return PlanResult(PlanStatus.EXACT, "grid", path, None, None, ms, expansions)
+    return PlanResult(status, "grid", np.stack([start]), reason, None, ms, expansions)
 
 
 def _node_distances(
@@ -172,27 +181,43 @@ def _node_distances(
     cell: float,
     shape: tuple[int, int, int],
     m: float,
-    b: int,
+    levels: int,
 ) -> NDArray[np.float64]:
     """Lower bounds of the nodes' distances, shape ``shape``; −1 where a node is known to
-    be too close for any edge (coarse to fine, see the module docstring)."""
-    nb = [-(-n // b) for n in shape]
-    axes = [lo[a] + (np.arange(nb[a]) * b + 0.5 * (b - 1)) * cell for a in range(3)]
-    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    d_c = distance_fn(centres).reshape(nb)
-    half = 0.5 * (b - 1) * cell * math.sqrt(3.0)
+    be too close for any edge.  Blocks of 2**levels nodes on a side are queried at their
+    centre; a block the bounds do not settle splits into eight (see the module docstring)."""
     t_min = math.sqrt(m * m + cell * cell / 4.0)
     t_max = math.sqrt(m * m + 3.0 * cell * cell / 4.0)
-    blocks = np.where(d_c + half < t_min, -1.0, d_c - half)
-    out = np.broadcast_to(blocks[:, :, :, None, None, None], (*nb, b, b, b)).copy()
-    mixed = np.argwhere((d_c + half >= t_min) & (d_c - half < t_max))
-    if len(mixed):
-        offsets = np.stack(np.meshgrid(*[np.arange(b)] * 3, indexing="ij"), axis=-1)
-        pts = lo + ((mixed * b)[:, None, None, None, :] + offsets) * cell
-        d = distance_fn(pts.reshape(-1, 3)).reshape(-1, b, b, b)
-        out[mixed[:, 0], mixed[:, 1], mixed[:, 2]] = d
-    full = out.transpose(0, 3, 1, 4, 2, 5).reshape(nb[0] * b, nb[1] * b, nb[2] * b)
-    return np.ascontiguousarray(full[: shape[0], : shape[1], : shape[2]])
+    dims = np.asarray(shape, dtype=np.int64)
+    out = np.empty(shape)
+    b = 2**levels
+    nb = -(-dims // b)
+    blocks = np.stack(np.meshgrid(*[np.arange(n) for n in nb], indexing="ij"), -1).reshape(-1, 3)
+    children = np.stack(np.meshgrid(*[np.arange(2)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    while len(blocks):
+        d = distance_fn(lo + (blocks * b + 0.5 * (b - 1)) * cell)
+        half = 0.5 * (b - 1) * cell * math.sqrt(3.0)
+        blocked = d + half < t_min
+        settled = blocked | (d - half >= t_max) | (b == 1)
+        _fill_blocks(out, blocks[settled], b, np.where(blocked, -1.0, d - half)[settled])
+        if b == 1:
+            break
+        split = (blocks[~settled][:, None, :] * 2 + children).reshape(-1, 3)
+        b //= 2
+        blocks = split[np.all(split * b < dims, axis=1)]
+    return out
+
+
+@numba.njit(cache=True)
+def _fill_blocks(out, blocks, b, values):  # pragma: no cover - compiled
+    """out[block of b³ nodes at blocks[k] · b] = values[k], clipped to out's shape."""
+    nx, ny, nz = out.shape
+    for k in range(blocks.shape[0]):
+        i0, j0, k0 = blocks[k, 0] * b, blocks[k, 1] * b, blocks[k, 2] * b
+        for i in range(i0, min(i0 + b, nx)):
+            for j in range(j0, min(j0 + b, ny)):
+                for kk in range(k0, min(k0 + b, nz)):
+                    out[i, j, kk] = values[k]
 
 
 def _drop_collinear(points: NDArray[np.float64]) -> NDArray[np.float64]:

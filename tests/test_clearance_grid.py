@@ -71,12 +71,12 @@ def test_the_chord_bound_holds_for_random_segments():
         assert closest >= np.sqrt(r * r - ell * ell / 4) - 1e-9
 
 
-@pytest.mark.parametrize("block", [1, 3, 4])
-def test_coarse_to_fine_distances_decide_every_edge_as_the_exact_ones(block):
+@pytest.mark.parametrize("levels", [0, 1, 3, 5])
+def test_coarse_to_fine_distances_decide_every_edge_as_the_exact_ones(levels):
     dist = exact(*wall((1.0, 2.6)))
     lo, cell = BOUNDS[0] + M, 0.25
     shape = (35, 27, 15)
-    coarse = _node_distances(dist, lo, cell, shape, M, block)
+    coarse = _node_distances(dist, lo, cell, shape, M, levels)
     grid = np.stack(np.meshgrid(*[lo[a] + cell * np.arange(shape[a]) for a in range(3)],
                                 indexing="ij"), axis=-1)  # fmt: skip
     true = dist(grid.reshape(-1, 3)).reshape(shape)
@@ -101,9 +101,13 @@ def test_the_grid_covers_only_the_obstacles_extent_and_the_ends():
 
 
 def test_grid_config_validates():
-    with pytest.raises(ValueError, match="cell_m"):
-        GridConfig(cell_m=0.0)
+    with pytest.raises(ValueError, match="cells_m"):
+        GridConfig(cells_m=(0.5, 0.0))
+    with pytest.raises(ValueError, match="cells_m"):
+        GridConfig(cells_m=())
     with pytest.raises(ValueError, match="heuristic_weight"):
         GridConfig(heuristic_weight=0.5)
     with pytest.raises(ValueError, match="max_expansions"):
         GridConfig(max_expansions=0)
+    with pytest.raises(ValueError, match="levels"):
+        GridConfig(levels=-1)
