@@ -3,9 +3,11 @@
 For each family and seed the scene is generated (``outcrop.planning.scenarios``), its field built
 once, and every planner runs on it.  Success is EXACT and collision-free against the true
 geometry.  The length ratio compares a path with the shortest successful path any planner
-found on the same scene.  Planning time is the best of three identical seeded runs (one
-run when it takes over 100 ms), the same rule for every planner.  Prints a table, writes
-``planners.json`` and one picture per family (seed 0, every planner's path).
+found on the same scene.  Every family is planned with ``--clearance-m`` but for those in
+:data:`FAMILY_CLEARANCE_M`, which cap it.  Planning time is the best of three identical
+seeded runs (one run when it takes over 100 ms), the same rule for every planner, after the
+numba kernels were compiled on a throwaway scene (seconds each on a cold cache).  Prints a
+table, writes ``planners.json`` and one picture per family (seed 0, every planner's path).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -20,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from outcrop.planning.clearance_grid import plan_grid
 from outcrop.planning.field import FieldConfig, SigmoidField
 from outcrop.planning.moving_points import MovingPointsConfig
 from outcrop.planning.ompl_planner import PLANNER_NAMES, OmplConfig
@@ -39,6 +43,17 @@ BENCH_PLANNERS = (
     AO_PLANNER,
 )
 THESIS_FAMILIES = ("thesis-2d", "thesis-3d")
+FAMILY_CLEARANCE_M = {"wall-opening": 0.3}
+"""The most clearance a family is planned with [m].  ``wall-opening``: its narrowest
+opening, 1.6 m, leaves 0.45 m beside the 0.35 m vehicle radius, too little for the default
+0.5 m; 0.3 m is the photo stand-off a user lowers the clearance to for such a passage (the
+flight navigator lowers its own clearance toward a floor in narrow places)."""
+
+
+def family_clearance_m(family: str, clearance_m: float) -> float:
+    """The clearance the bench plans ``family`` with: ``clearance_m`` capped by
+    :data:`FAMILY_CLEARANCE_M` [m]."""
+    return min(clearance_m, FAMILY_CLEARANCE_M.get(family, clearance_m))
 
 
 def planner_config(label: str, family: str, seed: int, clearance_m: float) -> PlannerConfig:
@@ -72,6 +87,7 @@ def run_planner_bench(
     if seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {seeds}")
     out_dir.mkdir(parents=True, exist_ok=True)
+    warm_up(clearance_m)
     runs: list[dict] = []
     field_ms: list[float] = []
     bar = tqdm(
@@ -81,15 +97,16 @@ def run_planner_bench(
         file=sys.stderr,
     )
     for family in fams:
+        family_clr = family_clearance_m(family, clearance_m)
         for seed in range(seeds):
             scene = scene_from_dict(generate(family, seed), name=f"{family}-{seed:03d}")
             t0 = time.perf_counter()
-            fld = build_field(scene, PlannerConfig(clearance_m=clearance_m))
+            fld = build_field(scene, PlannerConfig(clearance_m=family_clr))
             field_ms.append((time.perf_counter() - t0) * 1e3)
             paths = []
             for label in BENCH_PLANNERS:
                 bar.set_postfix_str(f"{family} {seed} {label}")
-                config = planner_config(label, family, seed, clearance_m)
+                config = planner_config(label, family, seed, family_clr)
                 outcome = plan_scene(scene, config, fld)
                 r, m = outcome.result, outcome.metrics
                 time_ms = best_time_ms(scene, config, fld, r.time_ms)
@@ -98,6 +115,7 @@ def run_planner_bench(
                         "family": family,
                         "seed": seed,
                         "planner": label,
+                        "clearance_m": family_clr,
                         "status": r.status.value,
                         "success": outcome.is_success,
                         "collided": not m.is_collision_free,
@@ -120,6 +138,7 @@ def run_planner_bench(
     report = {
         "seeds": seeds,
         "clearance_m": clearance_m,
+        "family_clearance_m": {f: family_clearance_m(f, clearance_m) for f in fams},
         "planners": list(BENCH_PLANNERS),
         "summary": summary,
         "speed": speed_comparison(runs),
@@ -132,6 +151,23 @@ def run_planner_bench(
     print(format_report(report))
     print(f"wrote {out_dir / 'planners.json'} and {len(fams)} plots in {out_dir}")
     return 0
+
+
+def warm_up(clearance_m: float) -> None:
+    """Compile the numba kernels of every planner but OMPL's (and of the clearance grid
+    the default planner falls back to) on one wall-opening scene, before anything is timed."""
+    family = "wall-opening"
+    clr = family_clearance_m(family, clearance_m)
+    scene = scene_from_dict(generate(family, 0))
+    fld = build_field(scene, PlannerConfig(clearance_m=clr))
+    for label in BENCH_PLANNERS:
+        if label not in PLANNER_NAMES:
+            plan_scene(scene, planner_config(label, family, 0, clr), fld)
+    required = scene.vehicle_radius_m + clr
+    plan_grid(
+        scene.geometry.signed_distance, scene.start_W, scene.goal_W, scene.bounds_min_W,
+        scene.bounds_max_W, required,
+    )  # fmt: skip
 
 
 def best_time_ms(
@@ -203,17 +239,20 @@ def speed_comparison(runs: list[dict]) -> dict:
     for family in dict.fromkeys(r["family"] for r in runs):
         d = [r["time_ms"] for r in runs if r["family"] == family and r["planner"] == "default"]
         o = [r["time_ms"] for r in runs if r["family"] == family and r["planner"] == "rrt-connect"]
-        fb = [
-            r["time_ms"]
+        fallen = [
+            r
             for r in runs
             if r["family"] == family and r["planner"] == "default" and r["fallback"] is not None
         ]
+        fb = [r["time_ms"] for r in fallen]
+        by_fallback = [r["fallback"] for r in fallen]
         out[family] = {
             "default_ms_median": float(np.median(d)),
             "rrt_connect_ms_median": float(np.median(o)),
             "speedup": float(np.median(o) / max(np.median(d), 1e-9)),
             "fallback_cases": len(fb),
             "fallback_ms_median": float(np.median(fb)) if fb else None,
+            "fallback_planners": dict(sorted(Counter(by_fallback).items())),
         }
     return out
 
@@ -261,9 +300,12 @@ def field_scaling(n_queries: int = 20000) -> dict:
 
 
 def format_report(report: dict) -> str:
+    capped = {f: c for f, c in report["family_clearance_m"].items() if c != report["clearance_m"]}
     lines = [
         f"planner bench: {report['seeds']} seeds per family, clearance "
-        f"{report['clearance_m']} m (success = EXACT and collision-free)",
+        f"{report['clearance_m']} m"
+        + "".join(f", {f} {c} m" for f, c in capped.items())
+        + " (success = EXACT and collision-free)",
         "",
     ]
     head = (
@@ -283,7 +325,9 @@ def format_report(report: dict) -> str:
     lines += ["", "default planner against OMPL RRTConnect + simplification (same scenes):"]
     for family, s in report["speed"].items():
         fb = (
-            f", {s['fallback_cases']} fallbacks, median {s['fallback_ms_median']:.1f} ms"
+            f", {s['fallback_cases']} fallbacks ("
+            + ", ".join(f"{k} {v}" for k, v in s["fallback_planners"].items())
+            + f"), median {s['fallback_ms_median']:.1f} ms"
             if s["fallback_cases"]
             else ", no fallback"
         )

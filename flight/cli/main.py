@@ -125,7 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=0.5,
         metavar="M",
-        help="clearance beyond the vehicle radius [m]",
+        help="clearance beyond the vehicle radius [m]; wall-opening is planned with at most "
+        "0.3 m (its narrowest opening, 1.6 m, leaves 0.45 m beside the radius)",
     )
     bf = bench_sub.add_parser(
         "flight",
