@@ -60,8 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--planner",
         choices=PLANNERS,
         default="safe-zone",
-        help="safe-zone (default: falls back to OMPL when stuck), moving-points, "
-        "gradient (the thesis's baseline) or ompl",
+        help="safe-zone (default: falls back to a clearance grid, then OMPL, when stuck), "
+        "moving-points, gradient (the thesis's baseline) or ompl",
     )
     plan.add_argument(
         "--clearance-m",
