@@ -164,7 +164,8 @@ def plan_grid(
                 nodes.append(last)
                 last = parent[last]
             ijk = np.stack(np.unravel_index(np.array(nodes[::-1]), shape), axis=1)
-            path = np.vstack([start, _drop_collinear(lo + ijk * cell), goal])
+            # every node, not only the turns: a shortcut may end between two turns
+            path = np.vstack([start, lo + ijk * cell, goal])
             ms = (time.perf_counter() - t0) * 1e3
             return PlanResult(PlanStatus.EXACT, "grid", path, None, None, ms, expansions)
         if last == -1:
@@ -218,15 +219,6 @@ def _fill_blocks(out, blocks, b, values):  # pragma: no cover - compiled
             for j in range(j0, min(j0 + b, ny)):
                 for kk in range(k0, min(k0 + b, nz)):
                     out[i, j, kk] = values[k]
-
-
-def _drop_collinear(points: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The points where the grid path turns (and its ends)."""
-    if len(points) <= 2:
-        return points
-    step = np.diff(points, axis=0)
-    turns = np.any(np.abs(step[1:] - step[:-1]) > 1e-9, axis=1)
-    return points[np.concatenate([[True], turns, [True]])]
 
 
 @numba.njit(cache=True)
