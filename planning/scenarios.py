@@ -15,7 +15,9 @@ afterwards (``FLIGHT_ONLY_FAMILIES`` bring the goal closer, see there):
   every obstacle surface and at least ``ENDPOINT_CLEARANCE_M`` (1.0 m) inside the bounds;
 - a path exists whose centre stays at least ``VEHICLE_RADIUS_M + PATH_CLEARANCE_M``
   (0.95 m) from every obstacle surface, inside the bounds (the passages the argument below
-  relies on are wider than 2 × 0.95 m, with a margin for a coarse grid search);
+  relies on are wider than 2 × 0.95 m, with a margin for a coarse grid search), but in
+  ``wall-opening``, whose narrow opening keeps ``VEHICLE_RADIUS_M + OPENING_PATH_CLEARANCE_M``
+  (0.75 m, :mod:`outcrop.planning.scenario_walls`);
 - every obstacle lies inside the bounds.
 
 The families ``thesis-2d`` and ``thesis-3d`` follow the test layouts of the thesis the
@@ -23,7 +25,8 @@ project is built from (SEED.md §2: "5 obstacles organised to block as much as p
 the straight line between start and goal"); ``forest`` follows the random-pillar forests of
 EGO-Planner (Zhou et al., "EGO-Planner: An ESDF-free Gradient-based Local Planner for
 Quadrotors", RA-L 2021); the others are the classic traps of potential-field planners
-(a U-shaped pocket, a window, a goal beside an obstacle) and a primitive outcrop face;
+(a U-shaped pocket, a window, a goal beside an obstacle), a primitive outcrop face and a
+wall with one narrow opening (``wall-opening``, :mod:`outcrop.planning.scenario_walls`);
 ``tall-face``, ``forest-dense`` and ``standoff`` are in
 :mod:`outcrop.planning.scenario_faces` and :mod:`outcrop.planning.scenario_clutter`.
 
@@ -72,6 +75,7 @@ from outcrop.planning.scenario_shapes import (
     mm,
     rounded,
 )
+from outcrop.planning.scenario_walls import wall_opening
 
 __all__ = [
     "ENDPOINT_CLEARANCE_M",
@@ -101,6 +105,7 @@ FAMILIES: Final[tuple[str, ...]] = (
     "window",
     "goal-beside-obstacle",
     "outcrop",
+    "wall-opening",
     "tall-face",
     "forest-dense",
 )
@@ -353,6 +358,7 @@ _GENERATORS: Final[dict[str, Callable[[np.random.Generator], Layout]]] = {
     "window": _window,
     "goal-beside-obstacle": _goal_beside_obstacle,
     "outcrop": _outcrop,
+    "wall-opening": wall_opening,
     "tall-face": tall_face,
     "forest-dense": forest_dense,
     "standoff": standoff,

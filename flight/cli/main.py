@@ -60,8 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--planner",
         choices=PLANNERS,
         default="safe-zone",
-        help="safe-zone (default: falls back to OMPL when stuck), moving-points, "
-        "gradient (the thesis's baseline) or ompl",
+        help="safe-zone (default: falls back to a clearance grid, then OMPL, when stuck), "
+        "moving-points, gradient (the thesis's baseline) or ompl",
     )
     plan.add_argument(
         "--clearance-m",
@@ -125,7 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=0.5,
         metavar="M",
-        help="clearance beyond the vehicle radius [m]",
+        help="clearance beyond the vehicle radius [m]; wall-opening is planned with at most "
+        "0.3 m (its narrowest opening, 1.6 m, leaves 0.45 m beside the radius)",
     )
     bf = bench_sub.add_parser(
         "flight",
