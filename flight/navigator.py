@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,6 +34,7 @@ from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.path_follower import PathFollower
+from outcrop.flight.replan import Snapshot, warm_up
 from outcrop.flight.replanner import Replanner
 from outcrop.flight.strategy import Command
 from outcrop.flight.vertical_look import LookConfig, VerticalLook
@@ -127,6 +129,7 @@ class Navigator:
             self._follower,
         )
         self._parked_since_s: float | None = None
+        self._warm_snapshot: Snapshot | None = None  # a plan to warm the planning process
         self._hold_W: NDArray[np.float64] | None = None  # where it waits for a first plan
 
     # ------------------------------------------------------------------ sense → map
@@ -167,12 +170,17 @@ class Navigator:
         other.set_goal([8.0, 0.0, 2.0])
         for tick in range(3):  # plans run inline until a flight gives the clock
             other.update(tick * dt_s, position, np.zeros(3), 0.0, dt_s)
+        self._warm_snapshot = other._plans.last_snapshot  # for the planning process
 
     def use_clock(self, simulated: bool) -> None:
-        """Plan beside the control loop from now on, paced against the planner's wall-clock
-        time when mission time is ``simulated`` (``outcrop.flight.plan_worker``); until
-        then plans run inline, in the update that starts them."""
-        self._plans.worker.mode = "paced" if simulated else "thread"
+        """Plan beside the control loop from now on (in the planning process, which this
+        starts and warms up), paced against the planner's wall-clock time when mission time
+        is ``simulated`` (``outcrop.flight.plan_worker``); until then plans run inline, in
+        the update that starts them."""
+        worker = self._plans.worker
+        worker.mode = "paced" if simulated else "beside"
+        warm = self._warm_snapshot
+        worker.start(None if warm is None else partial(warm_up, warm))
 
     def close(self) -> None:
         """Stop planning (a plan still running finishes on its own)."""

@@ -38,6 +38,7 @@ __all__ = [
     "away_from_boxes",
     "clearance_levels",
     "plan_snapshot",
+    "warm_up",
 ]
 
 LEVEL_STEP_M = 0.15
@@ -45,6 +46,7 @@ LEVEL_STEP_M = 0.15
 _SEARCH_M = 2.0  # how far from the goal the closest point keeping the floor is looked for
 _SEARCH_STEP_M = 0.05
 _MARGIN_M = 0.02  # the substitute goal keeps the floor by this much more
+_MIN_RUN_S = 0.02  # OMPL gets at least this per run, whatever is left of the budget
 
 
 def _fibonacci_sphere(n: int) -> NDArray[np.float64]:
@@ -72,6 +74,9 @@ class Snapshot:
     planner: PlannerConfig
     around: PlannerConfig
     floor_m: float
+    budget_s: float = math.inf
+    """Wall-clock time the job may take [s] (it bounds OMPL's runs; the grid and safe-zone
+    stages are fast by construction)."""
 
 
 @dataclass(frozen=True)
@@ -106,32 +111,45 @@ def plan_snapshot(snap: Snapshot) -> JobResult:
     d_start = geometry.nearest_distance(problem.start_W) - radius
     levels = clearance_levels(wanted, snap.floor_m)
     outcome: PlanOutcome | None = None
-    for i, clearance in enumerate(levels):
-        if d_start < clearance and i < len(levels) - 1:
-            continue  # the start is closer than that: no path keeps it
+    tries = [i for i, c in enumerate(levels) if d_start >= c or i == len(levels) - 1]
+    for k, i in enumerate(tries):  # levels the start keeps, and the floor
         cheap = 0 < i < len(levels) - 1  # the wanted clearance and the floor get the full budget
-        outcome = _plan_level(snap, problem, float(clearance), cheap)
+        full_left = sum(1 for j in tries[k:] if j in (0, len(levels) - 1))
+        left_s = snap.budget_s - (time.perf_counter() - t0)
+        budget = _ompl_budget(snap.planner, left_s / max(full_left, 1))
+        outcome = _plan_level(snap, problem, float(levels[i]), cheap, budget)
         if outcome.is_success:
-            return JobResult(problem, outcome, float(clearance), note, _ms(t0))
+            return JobResult(problem, outcome, float(levels[i]), note, _ms(t0))
     assert outcome is not None
     if outcome.result.status == PlanStatus.START_IN_COLLISION:
         # too close already (an obstacle seen late): leave with what clearance there is
         clearance = max(0.0, d_start - 0.1)
-        reduced = replace(snap.planner, clearance_m=clearance)
+        left_s = snap.budget_s - (time.perf_counter() - t0)
+        ompl = replace(snap.planner.ompl, time_limit_s=_ompl_budget(snap.planner, left_s))
+        reduced = replace(snap.planner, clearance_m=clearance, ompl=ompl)
         outcome = plan_scene(problem, reduced, build_field(problem, reduced))
         return JobResult(problem, outcome, clearance, note, _ms(t0))
     return JobResult(problem, outcome, float(levels[-1]), note, _ms(t0))
 
 
+def _ompl_budget(planner: PlannerConfig, level_s: float) -> float:
+    """OMPL's wall-clock limit per run when a level may take ``level_s`` [s] (a fallback
+    runs OMPL up to ``fallback_restarts`` + 1 times)."""
+    runs = planner.fallback_restarts + 1
+    return max(_MIN_RUN_S, min(planner.ompl.time_limit_s, level_s / runs))
+
+
 def _plan_level(
-    snap: Snapshot, problem: BoxProblem, clearance_m: float, cheap: bool
+    snap: Snapshot, problem: BoxProblem, clearance_m: float, cheap: bool, run_s: float
 ) -> PlanOutcome:
-    """A plan keeping ``clearance_m`` (``cheap``: on the OMPL budget of a try); a goal
-    closer to a surface than that is approached straight along the surface normal from
-    where the clearance holds."""
+    """A plan keeping ``clearance_m`` (``cheap``: on the OMPL budget of a try; ``run_s``:
+    OMPL's wall-clock limit per run); a goal closer to a surface than that is approached
+    straight along the surface normal from where the clearance holds."""
     planner = replace(snap.planner, clearance_m=clearance_m)
+    planner = replace(planner, ompl=replace(planner.ompl, time_limit_s=run_s))
     if cheap:
-        planner = replace(planner, fallback_restarts=1, ompl=snap.around.ompl)
+        ompl = replace(snap.around.ompl, time_limit_s=run_s)
+        planner = replace(planner, fallback_restarts=1, ompl=ompl)
     approach = _approach_point(problem, clearance_m, snap.floor_m)
     leg = problem if approach is None else replace(problem, goal_W=approach)
     outcome = _plan(snap, leg, planner)
@@ -232,3 +250,26 @@ def away_from_boxes(
 
 def _ms(t0: float) -> float:
     return (time.perf_counter() - t0) * 1e3
+
+
+def warm_up(snap: Snapshot) -> None:
+    """Run every planning stage once, so that their kernels are compiled (or loaded from
+    numba's cache) before a flight needs them: ``snap`` (the navigator's own warm-up
+    plan), then the same planners through a wall across the bounds with one opening too
+    narrow for the wanted clearance (safe-zone gets stuck; the clearance grid, the lower
+    levels and OMPL run)."""
+    plan_snapshot(snap)
+    p = snap.problem
+    lo, hi = p.bounds_min_W, p.bounds_max_W
+    mid = 0.5 * (lo + hi)
+    half = p.vehicle_radius_m + 0.5 * (snap.floor_m + snap.planner.clearance_m)
+    x0, x1 = mid[0] - 0.2, mid[0] + 0.2
+    (y0, z0), (y1, z1) = mid[1:] - half, mid[1:] + half
+    wall_lo = np.array([[x0, lo[1], lo[2]], [x0, y1, lo[2]], [x0, y0, lo[2]], [x0, y0, z1]])
+    wall_hi = np.array([[x1, y0, hi[2]], [x1, hi[1], hi[2]], [x1, y1, z0], [x1, y1, hi[2]]])
+    start = np.array([lo[0] + 1.0, mid[1] + 1.0, mid[2]])
+    goal = np.array([hi[0] - 1.0, mid[1] - 1.0, mid[2]])
+    reach = p.vehicle_radius_m + snap.planner.clearance_m + 1.0
+    wall = BoxProblem(lo, hi, start, goal, p.vehicle_radius_m, BoxGeometry(wall_lo, wall_hi, reach))
+    field = build_field(wall, snap.planner)
+    plan_snapshot(replace(snap, problem=wall, field=field, flat=None))

@@ -36,6 +36,7 @@ from outcrop.planning.result import PlanStatus
 __all__ = ["Replanner"]
 
 _LOW_STEP_M = 0.1  # spacing of the path samples checked for low clearance
+_BUDGET_SHARE = 0.8  # of the deadline, what a plan's OMPL runs may take: it ends in time
 
 
 class Replanner:
@@ -86,6 +87,8 @@ class Replanner:
         self.problem: BoxProblem | None = None
         """The boxes near the vehicle in the newest map."""
         self.map_changed = False
+        self.last_snapshot: Snapshot | None = None
+        """What the last plan was started on."""
         self._last_plan_s = -math.inf
         self._field: SigmoidField | None = None
         self._flat: tuple[BoxProblem, SigmoidField] | None = None
@@ -183,10 +186,12 @@ class Replanner:
             self._flat = self._local_field(self.problem.start_W, extrude=True)
         problem = replace(self.problem, start_W=position_W.copy(), goal_W=self.goal_W)
         snap = Snapshot(
-            problem, self._field, self._flat, self.planner, self._around_planner, self.floor_m
-        )
+            problem, self._field, self._flat, self.planner, self._around_planner, self.floor_m,
+            _BUDGET_SHARE * self.config.plan_deadline_s,
+        )  # fmt: skip
         self._last_plan_s = now_s
         self._trigger, self._job_serial = trigger, self._goal_serial
+        self.last_snapshot = snap
         self.worker.submit(now_s, partial(plan_snapshot, snap))
 
     def _take(

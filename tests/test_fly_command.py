@@ -219,6 +219,11 @@ def test_a_url_nobody_answers_is_link_lost_in_one_line(tmp_path: Path, hop_scene
             "--cruise-m-s goes with --goal",
         ),
         (["--cruise-m-s", "0"], "cruise_speed_m_s"),
+        (
+            ["--clearance-m", "0.3", "--min-clearance-m", "0.4"],
+            "--min-clearance-m 0.4 is above --clearance-m 0.3",
+        ),
+        (["--min-clearance-m", "-1"], "--min-clearance-m: expected a number in [0, 10]"),
     ],
 )
 def test_bad_arguments_exit_with_one_line(tmp_path: Path, args: list[str], message: str) -> None:

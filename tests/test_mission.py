@@ -59,6 +59,12 @@ def test_defaults_and_no_return_home(tmp_path: Path) -> None:
         ({"waypoints": [[1, 2, 3]], "sidestep": {"k": 3}}, "sidestep: unknown key 'k'"),
         ({"waypoints": [[1, 2, 3]], "sidestep": {"step_m": -1}}, "sidestep.step_m"),
         ([1, 2, 3], "expected a JSON object"),
+        ({"waypoints": [[1, 2, 3]], "clearance_m": "wide"}, "clearance_m: expected a number"),
+        ({"waypoints": [[1, 2, 3]], "min_clearance_m": -0.1}, "min_clearance_m: expected a"),
+        (
+            {"waypoints": [[1, 2, 3]], "clearance_m": 0.3, "min_clearance_m": 0.4},
+            "min_clearance_m 0.4 is above clearance_m 0.3",
+        ),
     ],
 )
 def test_bad_mission_files_name_the_problem(tmp_path: Path, data: object, message: str) -> None:
@@ -81,3 +87,11 @@ def test_to_goal() -> None:
     mission = Mission.to_goal(np.array([3.0, 4.0, 5.0]), 2.5)
     np.testing.assert_array_equal(mission.waypoints_W, [[3.0, 4.0, 5.0]])
     assert mission.cruise_speed_m_s == 2.5
+
+
+def test_the_mission_may_set_the_wanted_clearance_and_the_floor(tmp_path: Path) -> None:
+    data = {"waypoints": [[5, 0, 2]], "clearance_m": 0.3, "min_clearance_m": 0.15}
+    mission = load_mission(write(tmp_path, data))
+    assert mission.clearance_m == 0.3 and mission.min_clearance_m == 0.15
+    plain = load_mission(write(tmp_path, {"waypoints": [[5, 0, 2]]}))
+    assert plain.clearance_m is None and plain.min_clearance_m is None  # the options decide

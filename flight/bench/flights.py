@@ -47,7 +47,8 @@ from outcrop.planning.scene import Scene, scene_from_dict
 __all__ = ["FLIGHT_FAMILIES", "FLIGHT_SENSORS", "fly_bench_scene", "run_flight_bench"]
 
 FLIGHT_FAMILIES = (
-    "forest", "window", "u-trap", "outcrop", "tall-face", "standoff", "forest-dense",
+    "forest", "window", "u-trap", "outcrop", "wall-opening", "tall-face", "standoff",
+    "forest-dense",
 )  # fmt: skip
 FLIGHT_SENSORS = ("realsense-d435", "teraranger-evo-64px")
 TARGET_SUCCESS = {"realsense-d435": 0.95, "teraranger-evo-64px": 0.80}
