@@ -239,6 +239,8 @@ class PathFollower:
         # short near the end of the path and where it is slow past rock, not to overshoot
         lead = min(cfg.lead_m, max(_MIN_LEAD_M, self._v_ref * _LEAD_S))
         self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + lead, end)
+        if end - self._s_proj <= _MIN_LEAD_M:  # the last of it: hold the end itself
+            self._s_ref = end
         target = self._point_at(self._s_ref)
         if (
             self._gate is not None

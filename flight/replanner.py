@@ -36,6 +36,7 @@ from outcrop.planning.result import PlanStatus
 __all__ = ["Replanner"]
 
 _LOW_STEP_M = 0.1  # spacing of the path samples checked for low clearance
+_SAME_WAY_M, _SAME_WAY_STEP_M = 2.0, 0.25  # a path farther from the current one is another way
 _BUDGET_SHARE = 0.8  # of the deadline, what a plan's OMPL runs may take: it ends in time
 
 
@@ -216,7 +217,9 @@ class Replanner:
             self.n_fallbacks += 1
         path_W = result.path_W
         keep = (
-            self.is_narrow and self._trigger == "refresh" and not self._shorter(position_W, path_W)
+            self._trigger == "refresh"
+            and (self.is_narrow or self._another_way(position_W, path_W))
+            and not self._shorter(position_W, path_W)
         )
         clearance = done.clearance_m
         if outcome.is_success and keep:
@@ -272,6 +275,19 @@ class Replanner:
             return True  # the current path does not go there (backing away)
         current = arc_lengths(self._follower.rest_of_path(position_W))[-1]
         return arc_lengths(path_W)[-1] < current * (1.0 - self.config.switch_gain)
+
+    def _another_way(self, position_W: NDArray[np.float64], path_W: NDArray[np.float64]) -> bool:
+        """Does ``path_W`` stray more than ``_SAME_WAY_M`` from the rest of the current path
+        (another way round, or through another gap), not just re-centre it?  A wide sensor
+        takes a refresh that re-centres its path on what it mapped, but switches to another
+        way only when it is shorter: before a wall that it is still mapping, each refresh
+        finds another unseen gap, and switching to each in turn dithers in front of it."""
+        if len(self.path_W) < 2:
+            return True
+        new = sample_path(path_W, _SAME_WAY_STEP_M)
+        old = sample_path(self._follower.rest_of_path(position_W), _SAME_WAY_STEP_M)
+        gaps = np.min(np.linalg.norm(new[:, None, :] - old[None, :, :], axis=2), axis=1)
+        return bool(np.max(gaps) > _SAME_WAY_M)
 
     def _escape_path(self, geometry: BoxGeometry, position_W: NDArray[np.float64]) -> NDArray:
         """A short straight path directly away from the nearest box, to where the vehicle
