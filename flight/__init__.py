@@ -12,12 +12,15 @@ Modules:
   vehicle link, the only modules importing mavsdk);
 - the mission: ``mission`` (mission files), ``depth_sensor`` (the on-board sensor rendering
   a scene), ``strategy`` (how a vehicle gets to a goal, as the runner sees it);
-- the navigator: ``navigator`` (replanning, with ``navigator_config``), ``live_map`` (the
-  map fused frame by frame), ``path_follower`` (the set point along the path) with
+- the navigator: ``navigator`` (with ``navigator_config``), ``replanner`` (when to plan,
+  and taking the plans), ``replan`` (one plan on a map snapshot: the clearance floor, goals
+  too close to rock), ``plan_worker`` (the planning process beside the tick), ``live_map``
+  (the map fused frame by frame), ``path_follower`` (the set point along the path) with
   ``path_track`` (path geometry) and ``vertical_look`` (a narrow sensor's look above and
   below an opening); ``sidestep`` (the thesis's reactive mode);
-- the flight: ``supervisor`` (failsafes), ``runner`` (the sense → map → plan → act loop),
-  ``flight_result`` (its summary), ``recording`` (the flight's dataset directory).
+- the flight: ``supervisor`` (failsafes), ``runner`` (the sense → map → plan → act loop,
+  with ``flight_config``), ``flight_result`` (its summary), ``recording`` (the flight's
+  dataset directory).
 
 Subpackages, which the runtime never imports:
 

@@ -5,20 +5,15 @@ assumed free (optimistic): the sensor looks where the vehicle goes — the yaw f
 path — and the speed is held below what the vehicle can stop within the sensor's range, so
 unknown space is seen before it is entered.
 
-The path is replanned (``outcrop.planning.planner``, safe-zone with OMPL fallback, on the
-boxes within ``local_radius_m`` of the vehicle) when
-
-- there is no path, or the goal changed;
-- the map changed and the rest of the path no longer keeps the clearance (new obstacles);
-- ``refresh_s`` passed since the last plan (a shorter way may have opened);
-
-at most every ``min_replan_interval_s`` (10 Hz by default) unless the path is blocked.
-
-Planning runs beside the control tick (``outcrop.flight.plan_worker``, one plan at a time,
-abandoned at ``plan_deadline_s``) on a snapshot of the boxes (``outcrop.flight.replan``:
-the wanted clearance where it fits, down to the floor where it does not).  Meanwhile the
-set point runs on along the current path (``outcrop.flight.path_follower``), holding short
-of where the newest map blocks it.
+The path is replanned (``outcrop.flight.replanner``: when there is no path, when the map
+changed and the rest of the path lost its clearance, and once a second) by the planner
+(``outcrop.planning.planner``: safe-zone, the clearance grid, OMPL) on the boxes within
+``local_radius_m`` of the vehicle, in the planning process beside the control tick
+(``outcrop.flight.plan_worker``) on a snapshot (``outcrop.flight.replan``: the wanted
+clearance where it fits, down to the floor where it does not).  Meanwhile the set point
+runs on along the current path (``outcrop.flight.path_follower``), holding short of where
+the newest map blocks it; with no path yet it holds where it is, and when a goal cannot
+be reached (``unreachable``) the runner ends the flight.
 """
 
 from __future__ import annotations

@@ -30,6 +30,7 @@ _GATE_STEP_M = 0.2  # spacing of the path samples searched for openings
 _HOLD_SHORT_M = 0.5  # how far short of a blocked stretch of path the vehicle stops
 _LOW_BEHIND_M = 0.3  # a low-clearance stretch is still slow just behind the vehicle
 _MIN_LEAD_M, _LEAD_S = 0.3, 0.5  # the reference's lead: at least this, or this much time
+_END_SHORT_M = 0.25  # the reference comes to rest this short of the end, then holds the end
 _APPROACH_M, _APPROACH_MIN_M_S = 1.0, 0.15  # the final approach to an end close to rock
 
 
@@ -139,8 +140,8 @@ class PathFollower:
         a = cfg.accel_m_s2
         # stop at the end, braking gently from where the vehicle is (the reference leads it);
         # the last _APPROACH_M to an end close to rock at no more than the approach speed
-        to_end = max(s_end - self._s_proj, 0.0)
-        limit = min(self.cruise_speed_m_s, math.sqrt(a * to_end))
+        to_end = max(s_end - self._s_proj, 0.0)  # to rest short of it: the vehicle lags
+        limit = min(self.cruise_speed_m_s, math.sqrt(a * max(to_end - _END_SHORT_M, 0.0)))
         if self._approach_m_s is not None:
             slow_from = max(to_end - _APPROACH_M, 0.0)
             limit = min(limit, math.sqrt(self._approach_m_s**2 + a * slow_from))
@@ -239,7 +240,7 @@ class PathFollower:
         # short near the end of the path and where it is slow past rock, not to overshoot
         lead = min(cfg.lead_m, max(_MIN_LEAD_M, self._v_ref * _LEAD_S))
         self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + lead, end)
-        if end - self._s_proj <= _MIN_LEAD_M:  # the last of it: hold the end itself
+        if end - self._s_proj <= _MIN_LEAD_M:  # the last of it (> _END_SHORT_M): hold the end
             self._s_ref = end
         target = self._point_at(self._s_ref)
         if (

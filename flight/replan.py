@@ -2,7 +2,7 @@
 
 The job (:func:`plan_snapshot`) is a pure function of what the tick handed over (the
 boxes near the vehicle, the start, the goal): it touches neither the live map nor the
-path being flown, so it can run on the planning thread (``outcrop.flight.plan_worker``).
+path being flown, so it can run in the planning process (``outcrop.flight.plan_worker``).
 
 The clearance floor: the path keeps the wanted clearance where it can.  When no path does
 (an opening narrower than the vehicle plus twice the clearance), the job plans again

@@ -1,4 +1,4 @@
-"""When and what the navigator plans: triggers, the planning thread, and taking its plans.
+"""When and what the navigator plans: triggers, the planning process, and taking its plans.
 
 A plan is due when there is no path (at most every ``min_replan_interval_s``), when the
 map changed and the rest of the path lost its clearance (at once), and ``refresh_s``
@@ -7,7 +7,8 @@ at a time, abandoned at ``plan_deadline_s``) on a snapshot of the boxes near the
 (``outcrop.flight.replan``: the wanted clearance where it fits, down to the floor where
 it does not); meanwhile the path follower runs on along the current path, holding short
 of where the newest map blocks it.  A finished plan is taken at the next tick: flown,
-kept (a narrow sensor keeps a path no longer than the new one), or, when it failed, the
+kept (a refresh does not switch to a way no shorter than the current one: a narrow
+sensor's never, a wide sensor's when the new way strays from it), or, when it failed, the
 vehicle backs away from an obstacle it is too close to, or has no path (and brakes).
 """
 

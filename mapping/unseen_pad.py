@@ -37,7 +37,8 @@ def grow_into_unseen(
     """Grow the boxes (lo, hi), (K, 3) metres, up and down into unseen space; returns the
     new (lo, hi).
 
-    A top (bottom) moves out by ``pad_m``, not past the bounds, when more than half of 16
+    A top (bottom) moves out by ``pad_m``, not past the bounds (a box already past them
+    stays as it is), when more than half of 16
     points just beyond it (in the next voxel: the boxes are merged voxels) are unknown in
     ``seen``.
     """
@@ -57,8 +58,8 @@ def grow_into_unseen(
         points[:, :, 2] = (hi[:, 2] + step if up else lo[:, 2] - step)[:, None]
         states = seen.query(points.reshape(-1, 3)).reshape(len(lo), -1)
         grow = np.mean(states == int(Occupancy.UNKNOWN), axis=1) > 0.5
-        if up:
-            new_hi[grow, 2] = np.minimum(hi[grow, 2] + pad_m, bmax[2])
+        if up:  # never shrinks a box that already reaches past the bounds
+            new_hi[grow, 2] = np.maximum(hi[grow, 2], np.minimum(hi[grow, 2] + pad_m, bmax[2]))
         else:
-            new_lo[grow, 2] = np.maximum(lo[grow, 2] - pad_m, bmin[2])
+            new_lo[grow, 2] = np.minimum(lo[grow, 2], np.maximum(lo[grow, 2] - pad_m, bmin[2]))
     return new_lo, new_hi

@@ -51,7 +51,7 @@ FLIGHT_FAMILIES = (
     "forest-dense",
 )  # fmt: skip
 FLIGHT_SENSORS = ("realsense-d435", "teraranger-evo-64px")
-TARGET_SUCCESS = {"realsense-d435": 0.95, "teraranger-evo-64px": 0.80}
+TARGET_SUCCESS = {"realsense-d435": 0.98, "teraranger-evo-64px": 0.90}
 CLEARANCE_M = 0.5
 FLOOR_M = NavigatorConfig().min_clearance_m
 KEPT_FRACTION = 0.8  # a flight keeps >= this share of the clearance each path was planned with
