@@ -285,8 +285,11 @@ class Replanner:
         finds another unseen gap, and switching to each in turn dithers in front of it."""
         if len(self.path_W) < 2:
             return True
+        rest = self._follower.rest_of_path(position_W)
+        if len(rest) < 2 or len(path_W) < 2:
+            return True  # the current path is flown to its end
         new = sample_path(path_W, _SAME_WAY_STEP_M)
-        old = sample_path(self._follower.rest_of_path(position_W), _SAME_WAY_STEP_M)
+        old = sample_path(rest, _SAME_WAY_STEP_M)
         gaps = np.min(np.linalg.norm(new[:, None, :] - old[None, :, :], axis=2), axis=1)
         return bool(np.max(gaps) > _SAME_WAY_M)
 
