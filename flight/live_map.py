@@ -89,24 +89,16 @@ class LiveMap:
         unseen_pad_m: float,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Corners (K, 3) [m, world ENU] of the obstacle boxes within ``radius_m`` of
-        ``centre_W``: with ``extrude`` each spans the bounds' whole height; otherwise each
-        goes on ``unseen_pad_m`` up and down where the sensor has not looked
-        (:attr:`looked`, ``outcrop.mapping.unseen_pad``): no sensor sees far above or below
-        itself, and a path planned steeply down past a wall's unseen foot meets its sill."""
+        ``centre_W``: with ``extrude`` each spans the bounds' whole height; otherwise, with a
+        map of what was seen, each goes on ``unseen_pad_m`` up and down where the sensor has
+        not looked (``outcrop.mapping.unseen_pad``)."""
         boxes = self.extractor.boxes(centre_W=centre_W, radius_m=radius_m)
         lo, hi = boxes.lo_W.copy(), boxes.hi_W.copy()
         if extrude:
             lo[:, 2], hi[:, 2] = bounds_min_W[2], bounds_max_W[2]
-        else:  # obstacles go on where the sensor has not looked
-            lo, hi = grow_into_unseen(lo, hi, self.looked, unseen_pad_m, bounds_min_W, bounds_max_W)
+        elif self.seen is not None:  # obstacles go on where a narrow sensor has not looked
+            lo, hi = grow_into_unseen(lo, hi, self.seen, unseen_pad_m, bounds_min_W, bounds_max_W)
         return lo, hi
-
-    @property
-    def looked(self) -> OccupancyMap:
-        """The map of what has been looked at: :attr:`seen` for a narrow sensor, else the
-        obstacle map itself (a wide sensor's rays carve its free space; a pixel without a
-        reading leaves space unknown)."""
-        return self.seen if self.seen is not None else self.occupancy
 
     def is_unseen(self, points_W: NDArray[np.float64]) -> NDArray[np.bool_]:
         """(N,) True where a point (N, 3) [m, world ENU] has not been looked at."""

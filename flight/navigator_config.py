@@ -51,8 +51,8 @@ class NavigatorConfig:
         free for the vehicle to fly faster than it can stop before the first unseen point
         of it (never slower than ``crawl_speed_m_s``); the sensor turns to that point.
     unseen_pad_m : float
-        A mapped obstacle is planned as going on this far up (down) where the sensor has not
-        looked above (below) it (``outcrop.mapping.unseen_pad``) [m].
+        Narrow sensors only: a mapped obstacle is planned as going on this far up (down)
+        where the sensor has not looked above (below) it (``outcrop.mapping.unseen_pad``) [m].
     around_checks : int
         Narrow sensors only: the OMPL budget (validity checks, one run) of the try at
         going around; a way round that is not found that cheaply (a wall across the whole

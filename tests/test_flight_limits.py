@@ -7,6 +7,7 @@ import asyncio
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
@@ -21,7 +22,7 @@ from outcrop.planning.scene import Scene, scene_from_dict
 RADIUS_M = 0.35
 
 
-def wall_scene(opening_m: float | None) -> Scene:
+def wall_scene(opening_m: float | None, goal: tuple = (10.0, -1.0, 2.0)) -> Scene:
     """A wall across the bounds at x = 6 (0.5 m thick), with one square opening of
     ``opening_m`` centred at (y, z) = (0, 2), or none."""
     obstacles = []
@@ -40,7 +41,7 @@ def wall_scene(opening_m: float | None) -> Scene:
         {
             "bounds": {"min": [-2.0, -4.0, 0.0], "max": [12.0, 4.0, 5.0]},
             "start": [0.0, 1.0, 2.5],
-            "goal": [10.0, -1.0, 2.0],
+            "goal": list(goal),
             "vehicle": {"radius_m": RADIUS_M},
             "obstacles": obstacles,
         },
@@ -99,3 +100,23 @@ def test_a_goal_behind_a_wall_across_the_bounds_ends_unreachable_with_the_reason
     assert result.reason is not None and "clearance floor" in result.reason
     assert sim.crash is None and result.time_s > 8.0
     assert result.min_clearance_m is not None and result.min_clearance_m > 0.4
+
+
+def test_the_bench_compares_the_clearance_flown_with_the_clearance_planned() -> None:
+    from outcrop.flight.bench.flights import flown_to_planned
+
+    nan = float("nan")
+    # ticks: no path yet, a path planned with 0.5 (flown 0.45), one with 0.2 (flown 0.1),
+    # backing away (planned with none)
+    assert flown_to_planned([0.9, 0.45, 0.1, 0.05], [nan, 0.5, 0.2, 0.0]) == 0.5
+    assert flown_to_planned([0.9, 0.45], [nan, 0.5]) == 0.9
+    assert flown_to_planned([0.3], [nan]) == 1.0
+
+
+def test_the_bench_lowers_the_clearance_to_fit_a_stand_off_goal() -> None:
+    from outcrop.flight.bench.flights import bench_clearance_m
+
+    wall = wall_scene(None)
+    close = wall_scene(None, goal=(6.0 - 0.25 - 0.75, -1.0, 2.0))
+    assert bench_clearance_m(wall) == 0.5  # the goal is 3.75 m from the wall
+    assert bench_clearance_m(close) == pytest.approx(0.75 - RADIUS_M - 0.05)
