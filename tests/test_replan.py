@@ -1,4 +1,4 @@
-"""The replanning job: the clearance floor, goals too close to rock, the approach along the normal."""
+"""The replanning job: the clearance floor, goals too close to rock, the approach to them."""
 
 from __future__ import annotations
 
@@ -60,13 +60,13 @@ def test_an_opening_too_narrow_for_the_wanted_clearance_is_passed_at_a_lower_one
 def test_no_opening_at_all_fails_at_the_floor() -> None:
     closed = (np.array([[5.0, 0.0, 0.0]]), np.array([[5.4, 6.0, 4.0]]))
     snap = snapshot(closed, [1.5, 2.0, 1.5], [8.5, 4.0, 2.5])
-    snap = replace(snap, planner=replace(snap.planner, fallback_restarts=1,
-                                         ompl=replace(snap.planner.ompl, max_checks=3000)))  # fmt: skip
+    cheap = replace(snap.planner.ompl, max_checks=3000)
+    snap = replace(snap, planner=replace(snap.planner, fallback_restarts=1, ompl=cheap))
     job = plan_snapshot(snap)
     assert not job.outcome.is_success and job.clearance_m == pytest.approx(0.2)
 
 
-def test_a_goal_the_map_puts_too_close_to_rock_becomes_the_closest_point_that_keeps_the_floor() -> None:
+def test_a_goal_the_map_puts_too_close_to_rock_becomes_the_closest_point_keeping_the_floor() -> None:
     wall = (np.array([[5.0, 0.0, 0.0]]), np.array([[5.4, 6.0, 4.0]]))
     job = plan_snapshot(snapshot(wall, [1.5, 3.0, 2.0], [4.6, 3.0, 2.0]))  # 0.4 m from the face
     assert job.outcome.is_success, job.outcome.result.reason
