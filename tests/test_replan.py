@@ -66,7 +66,7 @@ def test_no_opening_at_all_fails_at_the_floor() -> None:
     assert not job.outcome.is_success and job.clearance_m == pytest.approx(0.2)
 
 
-def test_a_goal_the_map_puts_too_close_to_rock_becomes_the_closest_point_keeping_the_floor() -> None:
+def test_a_goal_the_map_puts_too_close_to_rock_becomes_the_closest_point_at_the_floor() -> None:
     wall = (np.array([[5.0, 0.0, 0.0]]), np.array([[5.4, 6.0, 4.0]]))
     job = plan_snapshot(snapshot(wall, [1.5, 3.0, 2.0], [4.6, 3.0, 2.0]))  # 0.4 m from the face
     assert job.outcome.is_success, job.outcome.result.reason
