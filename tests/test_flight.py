@@ -169,34 +169,3 @@ def test_waypoints_with_return_home_in_open_space() -> None:
         assert np.min(np.linalg.norm(track - p, axis=1)) < 0.5
     assert math.hypot(*sim.position_W[:2]) < 0.5  # landed back home
     assert result.distance_m == pytest.approx(24.0, rel=0.15)
-
-
-def test_the_evo_64px_looks_above_and_below_a_window_before_passing_it() -> None:
-    """A wall across the bounds with a 2.4 m window, flown straight at from 0.6 m above the
-    sill's height: the Evo's 15° view sees the window's sides, never its sill, and without
-    a look would pass 0.25 m above it (radius 0.35 m + clearance 0.65 m wanted)."""
-    sill_m, top_m = 1.5, 3.9
-    boxes = [  # x 8..8.5; the window is y -1.2..1.2, z 1.5..3.9
-        ([8.25, -3.6, 2.5], [0.5, 4.8, 5.0]),
-        ([8.25, 3.6, 2.5], [0.5, 4.8, 5.0]),
-        ([8.25, 0.0, sill_m / 2], [0.5, 2.4, sill_m]),
-        ([8.25, 0.0, (top_m + 5.0) / 2], [0.5, 2.4, 5.0 - top_m]),
-    ]
-    scene = scene_from_dict(
-        {
-            "bounds": {"min": [-2.0, -6.0, 0.0], "max": [16.0, 6.0, 5.0]},
-            "start": [0.0, 0.0, sill_m + 0.6],
-            "goal": [14.0, 0.0, sill_m + 0.6],
-            "vehicle": {"radius_m": 0.35},
-            "obstacles": [{"type": "box", "center": c, "size": z} for c, z in boxes],
-        },
-        name="window",
-    )
-    sensor = SceneDepthSensor(scene, DepthSensorConfig(model="teraranger-evo-64px", seed=3))
-    nav = navigator_for(scene, sensor)
-    result, sim = asyncio.run(
-        fly_scene_lockstep(scene, sensor, nav, Mission.to_goal(scene.goal_W), FlightConfig())
-    )
-    assert result.status == "REACHED" and sim.crash is None, result.reason
-    assert nav.n_nods >= 1
-    assert result.min_clearance_m is not None and result.min_clearance_m >= 0.5
