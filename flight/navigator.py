@@ -170,9 +170,12 @@ class Navigator:
     def use_clock(self, simulated: bool) -> None:
         """Plan beside the control loop from now on (in the planning process, which this
         starts and warms up), paced against the planner's wall-clock time when mission time
-        is ``simulated`` (``outcrop.flight.plan_worker``); until then plans run inline, in
-        the update that starts them."""
+        is ``simulated`` (``outcrop.flight.plan_worker``) unless the configuration's
+        ``pace_planning`` is off; until then plans run inline, in the update that starts
+        them."""
         worker = self._plans.worker
+        if simulated and not self.config.pace_planning:
+            return
         worker.mode = "paced" if simulated else "beside"
         warm = self._warm_snapshot
         worker.start(None if warm is None else partial(warm_up, warm))

@@ -69,6 +69,12 @@ class NavigatorConfig:
         A plan not done this long after it was started is abandoned [s].
     unreachable_after_s : float
         The goal is unreachable once no plan has kept the floor for this long [s].
+    pace_planning : bool
+        In lock-step (simulated mission time), run each plan in the planning process and
+        let it take as much simulated time as it took wall-clock time (True, what the
+        benchmark flies), or run it inline in the tick that starts it, taking no simulated
+        time (False: the flight is reproducible bit for bit whatever the machine's load,
+        what the tests fly).  In real time plans always run beside the tick.
     """
 
     cruise_speed_m_s: float = 2.0
@@ -96,10 +102,11 @@ class NavigatorConfig:
     low_clearance_speed_m_s: float = 0.5
     plan_deadline_s: float = 1.0
     unreachable_after_s: float = 8.0
+    pace_planning: bool = True
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
-            if name == "min_clearance_m":
+            if name in ("min_clearance_m", "pace_planning"):
                 continue
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")

@@ -1,6 +1,7 @@
 """Closed-loop flights in lock-step: the runner, navigator and supervisor against the simulator.
 
-Seeded and deterministic (simulated time); the vehicle knows only what its sensor sees.
+Seeded and deterministic (simulated time, plans inline in the tick: ``pace_planning`` off);
+the vehicle knows only what its sensor sees.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from outcrop.planning.scene import Scene, load_scene, scene_from_dict
 
 
 def navigator_for(scene: Scene, sensor: SceneDepthSensor) -> Navigator:
-    config = NavigatorConfig(vehicle_radius_m=scene.vehicle_radius_m)
+    config = NavigatorConfig(vehicle_radius_m=scene.vehicle_radius_m, pace_planning=False)
     return Navigator(scene.bounds_min_W, scene.bounds_max_W, sensor.model, config)
 
 

@@ -54,7 +54,9 @@ def fly(
 ) -> tuple[FlightResult, SimVehicle]:
     """Fly to ``goal``; with ``record``, a recording there too."""
     sensor = SceneDepthSensor(scene, DepthSensorConfig(seed=2))
-    config = NavigatorConfig(vehicle_radius_m=RADIUS_M, clearance_m=clearance_m)
+    config = NavigatorConfig(
+        vehicle_radius_m=RADIUS_M, clearance_m=clearance_m, pace_planning=False
+    )  # plans inline: reproducible whatever the machine's load
     nav = Navigator(scene.bounds_min_W, scene.bounds_max_W, sensor.model, config)
     recorder = None if record is None else FlightRecorder(record, sensor.model, sensor.cam2body)
     result, sim = asyncio.run(
