@@ -34,7 +34,9 @@ class FlightResult:
     latencies_s: list[float] = field(default_factory=list)
     plan_ms: list[float] = field(default_factory=list)
     tick_ms: list[float] = field(default_factory=list)
-    """Wall-clock work of each control tick (read, fuse, decide, send) [ms]."""
+    """Wall-clock work of each control tick (read telemetry, fuse, decide, send) [ms]: not
+    the depth source's capture (a simulated sensor's rendering; a live sensor's frames
+    arrive from its driver) nor lock-step's waits for the planner."""
     tick_period_ms: list[float] = field(default_factory=list)
     """Wall-clock time between set points [ms] (real-time flights only)."""
     legs_W: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))

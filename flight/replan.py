@@ -26,7 +26,6 @@ from numpy.typing import NDArray
 
 from outcrop.flight.path_track import level
 from outcrop.planning.box_geometry import BoxGeometry, BoxProblem
-from outcrop.planning.field import SigmoidField
 from outcrop.planning.metrics import sample_path
 from outcrop.planning.planner import PlannerConfig, PlanOutcome, build_field, plan_scene
 from outcrop.planning.result import PlanStatus
@@ -37,6 +36,7 @@ __all__ = [
     "Snapshot",
     "away_from_boxes",
     "clearance_levels",
+    "extruded",
     "plan_snapshot",
     "warm_up",
 ]
@@ -64,13 +64,12 @@ _DIRECTIONS = _fibonacci_sphere(400)  # where the closest point keeping the floo
 @dataclass(frozen=True)
 class Snapshot:
     """What a job plans in: the boxes near the vehicle, from ``problem.start_W`` to
-    ``problem.goal_W``; ``field`` is built for ``planner`` (the wanted clearance);
-    ``flat`` the same boxes extruded to the bounds' height, for a narrow sensor's try at
-    going around (None for a wide sensor)."""
+    ``problem.goal_W``, with ``planner`` (the wanted clearance); a ``narrow`` sensor's job
+    first tries going around, with ``around`` on the same boxes extruded to the bounds'
+    height.  The job builds its fields itself: the tick hands over boxes only."""
 
     problem: BoxProblem
-    field: SigmoidField
-    flat: tuple[BoxProblem, SigmoidField] | None
+    narrow: bool
     planner: PlannerConfig
     around: PlannerConfig
     floor_m: float
@@ -108,6 +107,7 @@ def plan_snapshot(snap: Snapshot) -> JobResult:
     geometry, radius = problem.geometry, problem.vehicle_radius_m
     goal, note = _reachable_goal(problem, snap.floor_m)
     problem = replace(problem, goal_W=goal)
+    flat = extruded(problem) if snap.narrow else None
     d_start = geometry.nearest_distance(problem.start_W) - radius
     levels = clearance_levels(wanted, snap.floor_m)
     outcome: PlanOutcome | None = None
@@ -117,7 +117,7 @@ def plan_snapshot(snap: Snapshot) -> JobResult:
         full_left = sum(1 for j in tries[k:] if j in (0, len(levels) - 1))
         left_s = snap.budget_s - (time.perf_counter() - t0)
         budget = _ompl_budget(snap.planner, left_s / max(full_left, 1))
-        outcome = _plan_level(snap, problem, float(levels[i]), cheap, budget)
+        outcome = _plan_level(snap, problem, flat, float(levels[i]), cheap, budget)
         if outcome.is_success:
             return JobResult(problem, outcome, float(levels[i]), note, _ms(t0))
     assert outcome is not None
@@ -140,7 +140,12 @@ def _ompl_budget(planner: PlannerConfig, level_s: float) -> float:
 
 
 def _plan_level(
-    snap: Snapshot, problem: BoxProblem, clearance_m: float, cheap: bool, run_s: float
+    snap: Snapshot,
+    problem: BoxProblem,
+    flat: BoxProblem | None,
+    clearance_m: float,
+    cheap: bool,
+    run_s: float,
 ) -> PlanOutcome:
     """A plan keeping ``clearance_m`` (``cheap``: on the OMPL budget of a try; ``run_s``:
     OMPL's wall-clock limit per run); a goal closer to a surface than that is approached
@@ -152,30 +157,35 @@ def _plan_level(
         planner = replace(planner, fallback_restarts=1, ompl=ompl)
     approach = _approach_point(problem, clearance_m, snap.floor_m)
     leg = problem if approach is None else replace(problem, goal_W=approach)
-    outcome = _plan(snap, leg, planner)
+    outcome = _plan(snap, leg, flat, planner)
     if approach is None or not outcome.is_success:
         return outcome
     path = np.vstack([outcome.result.path_W, problem.goal_W])
     return replace(outcome, result=replace(outcome.result, path_W=path))
 
 
-def _plan(snap: Snapshot, problem: BoxProblem, planner: PlannerConfig) -> PlanOutcome:
+def _plan(
+    snap: Snapshot, problem: BoxProblem, flat: BoxProblem | None, planner: PlannerConfig
+) -> PlanOutcome:
     """The planner on ``problem``; a narrow sensor tries around first (it barely sees above
-    and below), on boxes of the bounds' full height, at the height of a straight line."""
-    if snap.flat is not None:
-        flat, flat_field = snap.flat
+    and below), on the ``flat`` boxes (the bounds' full height), at the height of a
+    straight line."""
+    if flat is not None:
         flat = replace(flat, start_W=problem.start_W, goal_W=problem.goal_W)
         around = replace(snap.around, clearance_m=planner.clearance_m)
-        if planner.clearance_m != snap.planner.clearance_m:
-            flat_field = build_field(flat, around)
-        outcome = plan_scene(flat, around, flat_field)
+        outcome = plan_scene(flat, around, build_field(flat, around))
         if outcome.is_success:
             path = level(outcome.result.path_W)
             return replace(outcome, result=replace(outcome.result, path_W=path))
-    field = snap.field if planner.clearance_m == snap.planner.clearance_m else None
-    return plan_scene(
-        problem, planner, field if field is not None else build_field(problem, planner)
-    )
+    return plan_scene(problem, planner, build_field(problem, planner))
+
+
+def extruded(problem: BoxProblem) -> BoxProblem:
+    """``problem`` with every box spanning the bounds' whole height (plans that go around,
+    never over or under: what a sensor with a narrow vertical view can check)."""
+    lo, hi = (b.copy() for b in problem.geometry.boxes)
+    lo[:, 2], hi[:, 2] = problem.bounds_min_W[2], problem.bounds_max_W[2]
+    return replace(problem, geometry=BoxGeometry(lo, hi, problem.geometry.reach_m))
 
 
 def _reachable_goal(problem: BoxProblem, floor_m: float) -> tuple[NDArray[np.float64], str | None]:
@@ -271,5 +281,4 @@ def warm_up(snap: Snapshot) -> None:
     goal = np.array([hi[0] - 1.0, mid[1] - 1.0, mid[2]])
     reach = p.vehicle_radius_m + snap.planner.clearance_m + 1.0
     wall = BoxProblem(lo, hi, start, goal, p.vehicle_radius_m, BoxGeometry(wall_lo, wall_hi, reach))
-    field = build_field(wall, snap.planner)
-    plan_snapshot(replace(snap, problem=wall, field=field, flat=None))
+    plan_snapshot(replace(snap, problem=wall, narrow=False))

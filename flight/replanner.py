@@ -29,9 +29,8 @@ from outcrop.flight.plan_worker import Abandoned, PlanWorker
 from outcrop.flight.replan import JobResult, Snapshot, away_from_boxes, plan_snapshot
 from outcrop.flight.strategy import PlanEvent
 from outcrop.planning.box_geometry import BoxGeometry, BoxProblem
-from outcrop.planning.field import SigmoidField, segments_clear
 from outcrop.planning.metrics import sample_path
-from outcrop.planning.planner import PlannerConfig, build_field
+from outcrop.planning.planner import PlannerConfig
 from outcrop.planning.result import PlanStatus
 
 __all__ = ["Replanner"]
@@ -92,8 +91,6 @@ class Replanner:
         self.last_snapshot: Snapshot | None = None
         """What the last plan was started on."""
         self._last_plan_s = -math.inf
-        self._field: SigmoidField | None = None
-        self._flat: tuple[BoxProblem, SigmoidField] | None = None
         self._block_m: float | None = None
         self._trigger = ""
         self._goal_serial = self._job_serial = 0
@@ -112,12 +109,9 @@ class Replanner:
         self.failing_since_s = None
         self.goal_note = None
 
-    def _local_field(
-        self, position_W: NDArray[np.float64], extrude: bool = False
-    ) -> tuple[BoxProblem, SigmoidField]:
-        """The planning problem and field of the boxes near the vehicle; ``extrude`` makes
-        every box span the bounds' whole height (plans that go around, never over or
-        under: what a sensor with a narrow vertical view can check)."""
+    def _local_problem(self, position_W: NDArray[np.float64]) -> BoxProblem:
+        """The planning problem of the boxes near the vehicle (no field: the planning job
+        builds its own)."""
         assert self.goal_W is not None
         cfg = self.config
         lo, hi = self.map.local_boxes(
@@ -125,11 +119,10 @@ class Replanner:
             cfg.local_radius_m,
             self.bounds_min_W,
             self.bounds_max_W,
-            extrude,
             cfg.unseen_pad_m,
         )
         reach = cfg.vehicle_radius_m + self.clearance_m + 1.0
-        problem = BoxProblem(
+        return BoxProblem(
             self.bounds_min_W,
             self.bounds_max_W,
             position_W.copy(),
@@ -137,17 +130,16 @@ class Replanner:
             cfg.vehicle_radius_m,
             BoxGeometry(lo, hi, reach),
         )
-        return problem, build_field(problem, self.planner)
 
     def _blocked_at_m(self, position_W: NDArray[np.float64]) -> float | None:
         """How far along the rest of the path it first loses its clearance in the current
         map [m]; None when it keeps it."""
-        assert self._field is not None
+        assert self.problem is not None
         rest = self._follower.rest_of_path(position_W)
         if len(rest) < 2:
             return None
         need = self.config.vehicle_radius_m + self.path_clearance_m - self.planner.tolerance_m
-        clear = segments_clear(self._field, rest, need)
+        clear = self.problem.geometry.segments_clear(rest, max(need, 0.0))
         if np.all(clear):
             return None
         return float(arc_lengths(rest)[int(np.argmin(clear))])
@@ -159,9 +151,8 @@ class Replanner:
         done = self.worker.poll(now_s)
         fresh = done is not None and self._job_serial == self._goal_serial
         event = self._take(now_s, position_W, done) if fresh and done is not None else None
-        if self.map_changed or self._field is None:
-            self.problem, self._field = self._local_field(position_W)
-            self._flat = None  # built when a narrow sensor's plan first needs it
+        if self.map_changed or self.problem is None:
+            self.problem = self._local_problem(position_W)
             self.map_changed = False
             self._block_m = self._blocked_at_m(position_W)
             self._follower.hold_short(self._block_m)
@@ -183,12 +174,10 @@ class Replanner:
         return event
 
     def _submit(self, now_s: float, position_W: NDArray[np.float64], trigger: str) -> None:
-        assert self.problem is not None and self._field is not None and self.goal_W is not None
-        if self.is_narrow and self._flat is None:
-            self._flat = self._local_field(self.problem.start_W, extrude=True)
+        assert self.problem is not None and self.goal_W is not None
         problem = replace(self.problem, start_W=position_W.copy(), goal_W=self.goal_W)
         snap = Snapshot(
-            problem, self._field, self._flat, self.planner, self._around_planner, self.floor_m,
+            problem, self.is_narrow, self.planner, self._around_planner, self.floor_m,
             _BUDGET_SHARE * self.config.plan_deadline_s,
         )  # fmt: skip
         self._last_plan_s = now_s

@@ -110,6 +110,7 @@ class _Run:
         self.result = FlightResult("TIMEOUT", None)
         self.last_frame_s = -math.inf
         self.fuse_s = 0.0
+        self.capture_s = 0.0  # the depth source's time for this tick's frame [s]
         self.path_reason = "no plan yet"
         self.t_start = 0.0
         self.leg = 0
@@ -247,7 +248,7 @@ class _Run:
             )
             sent = time.perf_counter()
             paced = nav.planning_wait_s - waited  # lock-step's wait for the planner: not work
-            r.tick_ms.append((sent - tick_wall - paced) * 1e3)
+            r.tick_ms.append((sent - tick_wall - paced - self.capture_s) * 1e3)
             if last_sent is not None and not clock.simulated:
                 r.tick_period_ms.append((sent - last_sent) * 1e3)
             last_sent = sent
@@ -309,14 +310,17 @@ class _Run:
 
     def _sense(self, now: float, state: VehicleTelemetry) -> float | None:
         """Take and fuse a frame if one is due; its wall-clock arrival time, else None."""
+        self.capture_s = 0.0
         if not self.depth.due(now):
             return None
+        asked = time.perf_counter()
         frame = self.depth.capture(
             now, np.asarray(state.position_W), state.roll_rad, state.pitch_rad, state.yaw_enu_rad
         )
+        arrival = time.perf_counter()
+        self.capture_s = arrival - asked
         if frame is None:
             return None
-        arrival = time.perf_counter()
         self.nav.fuse(frame)
         self.fuse_s = time.perf_counter() - arrival
         self.last_frame_s = now

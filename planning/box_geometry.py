@@ -15,7 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from outcrop.planning.field import FieldConfig, SigmoidField, box_distance_at, check_points
+from outcrop.planning.field import (
+    FieldConfig,
+    SigmoidField,
+    box_distance_at,
+    check_points,
+    segments_clear,
+)
 
 __all__ = ["BoxGeometry", "BoxProblem"]
 
@@ -56,6 +62,13 @@ class BoxGeometry:
         """:meth:`signed_distance` of one point [m]."""
         x, y, z = np.asarray(point_W, dtype=np.float64).reshape(3)
         return float(box_distance_at(float(x), float(y), float(z), self._prm))
+
+    def segments_clear(self, path_W: ArrayLike, min_distance_m: float) -> NDArray[np.bool_]:
+        """For each segment of an (N, 3) path: does it keep ``min_distance_m`` (at most
+        ``reach_m``) from the boxes?"""
+        if min_distance_m > self.reach_m:
+            raise ValueError(f"min_distance_m {min_distance_m:g} is beyond reach {self.reach_m:g}")
+        return segments_clear(self._field, path_W, min_distance_m)
 
 
 @dataclass(frozen=True, eq=False)

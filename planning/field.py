@@ -211,26 +211,32 @@ class BoxIndex:
         last = np.floor((hi + margin_m - self.origin) / self.cell_m).astype(np.int64)
         first = np.clip(first, 0, self.dims - 1)
         last = np.clip(last, 0, self.dims - 1)
-        counts = np.prod(last - first + 1, axis=1)
-        box_ids = np.repeat(np.arange(lo.shape[0]), counts)
-        cells = np.empty(box_ids.shape[0], dtype=np.int64)
-        _fill_cells(first, last, self.dims, cells)
-        order = np.argsort(cells, kind="stable")
         n_cells = int(np.prod(self.dims))
-        self.cell_items = np.ascontiguousarray(box_ids[order])
-        self.cell_start = np.zeros(n_cells + 1, dtype=np.int64)
-        np.cumsum(np.bincount(cells, minlength=n_cells), out=self.cell_start[1:])
+        self.cell_start, self.cell_items = _fill_cells(first, last, self.dims, n_cells)
 
 
 @numba.njit(cache=True, nogil=True)
-def _fill_cells(first, last, dims, cells):  # pragma: no cover - compiled
-    k = 0
+def _fill_cells(first, last, dims, n_cells):  # pragma: no cover - compiled
+    """The CSR lists of the boxes covering each cell, in box order: a counting pass, then
+    a filling pass (linear in the entries, no sort)."""
+    start = np.zeros(n_cells + 1, dtype=np.int64)
     for b in range(first.shape[0]):
         for i in range(first[b, 0], last[b, 0] + 1):
             for j in range(first[b, 1], last[b, 1] + 1):
                 for m in range(first[b, 2], last[b, 2] + 1):
-                    cells[k] = (i * dims[1] + j) * dims[2] + m
-                    k += 1
+                    start[(i * dims[1] + j) * dims[2] + m + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    items = np.empty(start[n_cells], dtype=np.int64)
+    for b in range(first.shape[0]):
+        for i in range(first[b, 0], last[b, 0] + 1):
+            for j in range(first[b, 1], last[b, 1] + 1):
+                for m in range(first[b, 2], last[b, 2] + 1):
+                    c = (i * dims[1] + j) * dims[2] + m
+                    items[fill[c]] = b
+                    fill[c] += 1
+    return start, items
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

@@ -85,6 +85,16 @@ def test_post_processing_never_loses_clearance_and_only_shortens(family):
     assert post.metrics.length_m <= raw.metrics.length_m + 1e-9
 
 
+def test_box_geometry_tells_which_segments_keep_a_distance():
+    geometry = BoxGeometry(np.array([[4.0, -1.0, 0.0]]), np.array([[5.0, 1.0, 3.0]]), 1.5)
+    path = np.array([[0.0, 0.0, 1.0], [3.5, 0.0, 1.0], [3.5, 2.0, 1.0], [6.0, 2.0, 1.0]])
+    np.testing.assert_array_equal(geometry.segments_clear(path, 0.45), [True, True, True])
+    np.testing.assert_array_equal(geometry.segments_clear(path, 0.6), [False, False, True])
+    np.testing.assert_array_equal(geometry.segments_clear(path, 1.1), [False, False, False])
+    with pytest.raises(ValueError, match="beyond reach"):
+        geometry.segments_clear(path, 2.0)
+
+
 def test_same_seed_gives_the_same_path():
     scene = scene_from_dict(generate("window", 3))
     a, b = plan_scene(scene), plan_scene(scene)

@@ -7,11 +7,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from outcrop.flight.replan import Snapshot, clearance_levels, plan_snapshot
+from outcrop.flight.replan import Snapshot, clearance_levels, extruded, plan_snapshot
 from outcrop.planning.box_geometry import BoxGeometry, BoxProblem
 from outcrop.planning.metrics import sample_path
 from outcrop.planning.ompl_planner import OmplConfig
-from outcrop.planning.planner import PlannerConfig, build_field
+from outcrop.planning.planner import PlannerConfig
 
 RADIUS_M = 0.35
 LO, HI = np.array([0.0, 0.0, 0.0]), np.array([10.0, 6.0, 4.0])
@@ -35,7 +35,7 @@ def snapshot(
     )  # fmt: skip
     planner = PlannerConfig(clearance_m=wanted_m, ompl=OmplConfig(seed=3))
     around = replace(planner, fallback_restarts=1, ompl=replace(planner.ompl, max_checks=3000))
-    return Snapshot(problem, build_field(problem, planner), None, planner, around, 0.2)
+    return Snapshot(problem, False, planner, around, 0.2)
 
 
 def test_levels_run_from_the_wanted_clearance_to_the_floor_in_small_steps() -> None:
@@ -86,3 +86,19 @@ def test_a_goal_inside_the_wanted_clearance_is_approached_along_the_normal() -> 
     last = path[-1] - path[-2]
     assert last[0] > 0 and abs(last[1]) < 1e-6 and abs(last[2]) < 1e-6  # straight in along +x
     assert path[-2][0] <= 5.0 - RADIUS_M - 0.5 + 1e-6  # from where the wanted clearance holds
+
+
+def test_a_narrow_sensor_goes_around_a_low_block_not_over_it() -> None:
+    """The narrow sensor's job plans on the boxes extruded to the bounds' height first: a
+    block it could fly over is passed beside it, at the height of the straight line."""
+    block = (np.array([[4.0, 1.0, 0.0]]), np.array([[6.0, 4.0, 1.0]]))
+    snap = snapshot(block, [1.0, 2.5, 1.5], [9.0, 2.5, 1.5])
+    flat = extruded(snap.problem)
+    lo, hi = flat.geometry.boxes
+    assert lo[0, 2] == LO[2] and hi[0, 2] == HI[2]
+    assert snap.problem.geometry.boxes[1][0, 2] == 1.0  # the snapshot's own boxes unchanged
+    wide = plan_snapshot(snap).outcome.result.path_W
+    narrow = plan_snapshot(replace(snap, narrow=True)).outcome.result.path_W
+    assert np.max(wide[:, 2]) > 1.8  # over the block (radius + clearance above its top)
+    np.testing.assert_allclose(narrow[:, 2], 1.5, atol=1e-9)  # around it, level
+    assert np.min(np.abs(narrow[:, 1] - 2.5)) < 0.1 and np.max(np.abs(narrow[:, 1] - 2.5)) > 1.5

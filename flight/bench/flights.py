@@ -19,7 +19,9 @@ clearance lowered to fit the goal, :func:`bench_clearance_m`).  Per flight:
 - replans, fallbacks, plans abandoned at their deadline, failsafes, the Evo's looks above
   and below openings (``outcrop.flight.vertical_look``); loop latency (frame in → set
   point out, wall clock) and the control tick's own wall-clock work (its period in real
-  time, when above 50 ms), both without lock-step's waits for the planner.
+  time, when above 50 ms), both without lock-step's waits for the planner; the tick's
+  work leaves out the simulated sensor's rendering (a live sensor's driver delivers
+  frames), not the fusion of the frame.
 
 Writes ``flight.json`` (every flight) and prints a table with the targets.
 """
