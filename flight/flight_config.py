@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+from numpy.typing import ArrayLike
+
 from outcrop.flight.supervisor import SupervisorConfig
 
-__all__ = ["FlightConfig"]
+__all__ = ["FlightConfig", "default_timeout_s"]
 
 
 @dataclass(frozen=True)
@@ -22,8 +25,9 @@ class FlightConfig:
     health_timeout_s, takeoff_timeout_s, land_timeout_s : float
         Longest waits for the vehicle [s].
     timeout_s : float or None
-        Longest mission time after take-off [s]; None: 30 s + 3 × the legs' length over
-        the strategy's cruise speed.
+        Longest mission time after take-off [s]; None: 30 s + 3 × (the legs' length +
+        the bounds' horizontal diagonal, room to search for a way round) over the
+        strategy's cruise speed.
     land_at_end : bool
         Land at the last waypoint (else hover there).
     settle_speed_m_s, settle_s : float
@@ -42,3 +46,20 @@ class FlightConfig:
     settle_speed_m_s: float = 0.1
     settle_s: float = 3.0
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+
+
+def default_timeout_s(
+    start_W: ArrayLike,
+    legs_W: ArrayLike,
+    bounds_min_W: ArrayLike,
+    bounds_max_W: ArrayLike,
+    cruise_m_s: float,
+) -> float:
+    """The mission time a flight from ``start_W`` along the waypoints ``legs_W`` (N, 3) gets
+    when none is given [s]: 30 s + 3 × (the legs' length + the bounds' horizontal diagonal)
+    / the cruise speed.  The map is unknown at take-off, so a way round may have to be
+    searched for, across as much as the bounds' horizontal extent."""
+    points = np.vstack([np.asarray(start_W, dtype=float).reshape(1, 3), legs_W])
+    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    extent = np.asarray(bounds_max_W, dtype=float) - np.asarray(bounds_min_W, dtype=float)
+    return 30.0 + 3.0 * (length + float(np.linalg.norm(extent[:2]))) / cruise_m_s

@@ -26,7 +26,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.flight.flight_config import FlightConfig
+from outcrop.flight.flight_config import FlightConfig, default_timeout_s
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.mission import Mission
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
@@ -205,9 +205,10 @@ class _Run:
     def _timeout_s(self, start_W: NDArray[np.float64]) -> float:
         if self.cfg.timeout_s is not None:
             return self.cfg.timeout_s
-        points = np.vstack([start_W, self.legs])
-        length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-        return 30.0 + 3.0 * length / self.nav.cruise_speed_m_s
+        nav = self.nav
+        return default_timeout_s(
+            start_W, self.legs, nav.bounds_min_W, nav.bounds_max_W, nav.cruise_speed_m_s
+        )
 
     async def _cruise(self, state: VehicleTelemetry) -> None:
         r, cfg, nav, clock = self.result, self.cfg, self.nav, self.clock

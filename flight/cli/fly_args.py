@@ -112,6 +112,6 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
         type=float,
         default=None,
         metavar="T",
-        help="longest mission time after take-off (default from the distance)",
+        help="longest mission time after take-off (default from the distance and the bounds)",
     )
     return fly
