@@ -47,6 +47,19 @@ class FlightConfig:
     settle_s: float = 3.0
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
 
+    def mission_time_s(
+        self,
+        start_W: ArrayLike,
+        legs_W: ArrayLike,
+        bounds_min_W: ArrayLike,
+        bounds_max_W: ArrayLike,
+        cruise_m_s: float,
+    ) -> float:
+        """``timeout_s``, or when it is None :func:`default_timeout_s` of the mission [s]."""
+        if self.timeout_s is not None:
+            return self.timeout_s
+        return default_timeout_s(start_W, legs_W, bounds_min_W, bounds_max_W, cruise_m_s)
+
 
 def default_timeout_s(
     start_W: ArrayLike,

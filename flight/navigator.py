@@ -25,6 +25,7 @@ from functools import partial
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from outcrop.flight.blind_look import BlindConfig, BlindLook
 from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.navigator_config import NavigatorConfig
@@ -58,6 +59,9 @@ class Navigator:
     planner : PlannerConfig, optional
     look : LookConfig, optional
         How a narrow sensor looks above and below an opening (``outcrop.flight.vertical_look``).
+    blind : BlindConfig, optional
+        How a wide sensor backs off to look where a steep path goes into space it has not
+        seen (``outcrop.flight.blind_look``).
     """
 
     def __init__(
@@ -68,6 +72,7 @@ class Navigator:
         config: NavigatorConfig | None = None,
         planner: PlannerConfig | None = None,
         look: LookConfig | None = None,
+        blind: BlindConfig | None = None,
     ) -> None:
         self.config = cfg = config or NavigatorConfig()
         self.bounds_min_W = np.asarray(bounds_min_W, dtype=np.float64).reshape(3)
@@ -108,8 +113,21 @@ class Navigator:
             if self.map.seen is not None
             else None
         )
+        self._blind = (
+            None
+            if self.is_narrow
+            else BlindLook(
+                self.map.occupancy,
+                self.bounds_min_W,
+                self.bounds_max_W,
+                radius_m=cfg.vehicle_radius_m,
+                keep_m=cfg.vehicle_radius_m + self.clearance_m,
+                half_vfov_rad=math.atan(intr.height / (2.0 * intr.fy)),
+                config=blind,
+            )
+        )
         self._follower = PathFollower(
-            cfg, sensor, self.cruise_speed_m_s, self.is_narrow, self.map, self._look
+            cfg, sensor, self.cruise_speed_m_s, self.is_narrow, self.map, self._look, self._blind
         )
         self._plans = Replanner(
             cfg,
@@ -153,9 +171,11 @@ class Navigator:
         and counts are untouched, and no simulated time passes.
         """
         look = None if self._look is None else self._look.config
+        blind = None if self._blind is None else self._blind.config
         other = Navigator(
-            [-5.0, -5.0, 0.0], [10.0, 5.0, 5.0], self.sensor, self.config, self.planner, look
-        )
+            [-5.0, -5.0, 0.0], [10.0, 5.0, 5.0], self.sensor, self.config, self.planner, look,
+            blind,
+        )  # fmt: skip
         intr = self.sensor.intrinsics
         wall_m = min(max(2.0, 1.5 * self.sensor.min_range_m), 0.9 * self.sensor.max_range_m)
         position, dt_s = np.array([0.0, 0.0, 2.0]), 0.05
@@ -287,6 +307,11 @@ class Navigator:
     def n_nods(self) -> int:
         """How many times a narrow sensor looked above and below an opening."""
         return 0 if self._look is None else self._look.n_nods
+
+    @property
+    def n_backoffs(self) -> int:
+        """How many times a wide sensor backed off to look where a steep path went."""
+        return 0 if self._blind is None else self._blind.n_backoffs
 
     def distance_to_goal(self, position_W: NDArray[np.float64]) -> float:
         assert self.goal_W is not None

@@ -6,7 +6,9 @@ where the vehicle goes); it leads the vehicle's own projection on the path by at
 ``lead_m``.  Position plus velocity feed-forward is what PX4's offboard position control
 tracks best.  A narrow sensor flies faster than a crawl only along path it has seen free,
 sweeps its yaw, and stops short of an opening whose sill and lintel it has not seen to look
-above and below it (``outcrop.flight.vertical_look``).
+above and below it (``outcrop.flight.vertical_look``).  A wide sensor stops short of where
+the path climbs or descends more steeply than it sees into space it has not seen, and
+backs off to look at it (``outcrop.flight.blind_look``).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from outcrop.flight.blind_look import BackOff, BlindLook
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.path_track import arc_lengths, point_at, project, tangent, turn_speed_limit
@@ -32,6 +35,12 @@ _LOW_BEHIND_M = 0.3  # a low-clearance stretch is still slow just behind the veh
 _MIN_LEAD_M, _LEAD_S = 0.3, 0.5  # the reference's lead: at least this, or this much time
 _END_SHORT_M = 0.25  # the reference comes to rest this short of the end, then holds the end
 _APPROACH_M, _APPROACH_MIN_M_S = 1.0, 0.15  # the final approach to an end close to rock
+_AWAY_M = 0.5  # a back-off turns from the first path point at least this far sideways
+
+_Blind = tuple[float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], bool]
+"""The next blind point ahead (``outcrop.flight.blind_look``): its arc length, the point,
+the end of its steep stretch, where the path goes on past it, and whether it was looked
+at already (then it is crawled through)."""
 
 
 class PathFollower:
@@ -50,6 +59,8 @@ class PathFollower:
         What has been seen (a narrow sensor's look-ahead asks it what was looked at).
     look : VerticalLook or None
         How a narrow sensor looks above and below an opening; None for a wide sensor.
+    blind : BlindLook or None
+        How a wide sensor backs off to look where a steep path goes; None for a narrow one.
     """
 
     def __init__(
@@ -60,6 +71,7 @@ class PathFollower:
         is_narrow: bool,
         live_map: LiveMap,
         look: VerticalLook | None,
+        blind: BlindLook | None = None,
     ) -> None:
         self.config = config
         self.sensor = sensor
@@ -69,6 +81,11 @@ class PathFollower:
         self._look = look
         self._gate: tuple[float, NDArray[np.float64]] | None = None  # arc length, run
         self._nod: Nod | None = None
+        self._blind_look = blind
+        self._blind: _Blind | None = None
+        self._backoff: BackOff | None = None
+        self.wants_plan = False
+        """A back-off has ended: plan again from here (the replanner resets it)."""
         self.path_W = np.zeros((0, 3))
         self._s = np.zeros(0)
         self._low_s = np.zeros(0)
@@ -163,6 +180,15 @@ class PathFollower:
                 assert self._look is not None
                 short = self._gate[0] - self._look.config.standoff_m - self._s_ref
                 limit = min(limit, math.sqrt(2.0 * a * max(short, 0.0)))
+        if self._blind is not None:  # stop short of a blind point, or crawl through it
+            s_blind, _, _, _, looked = self._blind
+            if looked:
+                crawl = cfg.crawl_speed_m_s
+                limit = min(limit, math.sqrt(crawl**2 + 2.0 * a * max(s_blind - self._s_proj, 0.0)))
+            else:
+                assert self._blind_look is not None
+                short = s_blind - self._blind_look.config.stop_short_m - self._s_ref
+                limit = min(limit, math.sqrt(2.0 * a * max(short, 0.0)))
         # the sensor must look where the vehicle goes
         heading = self._tangent(self._s_ref)
         if float(np.linalg.norm(heading[:2])) > 0.2:
@@ -199,6 +225,27 @@ class PathFollower:
         gate = self._look.find_gate(points, tangents, geometry)
         return None if gate is None else (float(s[gate[0]]), gate[1])
 
+    def _next_blind(self, position_W: NDArray[np.float64]) -> _Blind | None:
+        """The next blind point ahead (``outcrop.flight.blind_look``), if any."""
+        assert self._blind_look is not None
+        offsets = np.arange(0.0, self._blind_look.config.search_m + 1e-9, _GATE_STEP_M)
+        s = self._s_proj + offsets[self._s_proj + offsets < self._s[-1]]
+        if len(s) == 0:
+            return None
+        points = np.array([self._point_at(v) for v in s]).reshape(-1, 3)
+        tangents = np.array([self._tangent(v) for v in s]).reshape(-1, 3)
+        found = self._blind_look.find_blind(points, tangents)
+        if found is None:
+            return None
+        i, looked = found
+        flat = np.flatnonzero(~self._blind_look.steep(tangents[i:]))
+        end = points[i + int(flat[0])] if len(flat) else points[-1]
+        # where the path goes on: its first vertex past the blind point off to the side
+        later = self.path_W[self._s > s[i]]
+        aside = np.linalg.norm(later[:, :2] - position_W[:2], axis=1) >= _AWAY_M
+        toward = later[int(np.argmax(aside))] if np.any(aside) else points[i]
+        return float(s[i]), points[i], end, toward, looked
+
     def scan(self, now_s: float, heading_rad: float) -> float:
         """The yaw set point about ``heading_rad``: swept for a narrow sensor."""
         if not self.is_narrow:
@@ -226,9 +273,12 @@ class PathFollower:
         cfg = self.config
         if self._nod is not None:
             return self._nodding(now_s, position_W, plan)
+        if self._backoff is not None:
+            return self._backing_off(now_s, position_W, plan)
         self._s_proj = project(self.path_W, self._s, position_W, self._s_proj)
         self._s_ref = max(self._s_ref, self._s_proj)
         self._gate = self._next_gate(geometry) if self.is_narrow else None
+        self._blind = self._next_blind(position_W) if self._blind_look is not None else None
         limit = self._speed_limit(yaw_rad)
         self._v_ref = min(limit, self._v_ref + cfg.accel_m_s2 * dt_s)
         end = (
@@ -253,6 +303,21 @@ class PathFollower:
             self._gate = None
             if self._nod is not None:
                 return self._nodding(now_s, position_W, plan)
+        if (
+            self._blind is not None
+            and not self._blind[4]
+            and self._v_ref < 0.05
+            and float(np.linalg.norm(velocity_W)) < 0.3
+            and geometry is not None
+        ):
+            assert self._blind_look is not None
+            _, blind_W, end_W, toward_W, _ = self._blind
+            self._backoff = self._blind_look.plan_backoff(
+                now_s, position_W, blind_W, end_W, toward_W, geometry
+            )
+            self._blind = None
+            if self._backoff is not None:
+                return self._backing_off(now_s, position_W, plan)
         tangent = self._tangent(self._s_ref)
         velocity = self._v_ref * tangent
         look = self._point_at(self._s_ref + 2.0) - position_W
@@ -280,6 +345,23 @@ class PathFollower:
         yaw = math.atan2(to_gate[1], to_gate[0])
         up = np.array([0.0, 0.0, 1.0])
         return Command(nod.anchor_W + dz * up, vz * up, yaw, True, plan)
+
+
+    def _backing_off(
+        self, now_s: float, position_W: NDArray[np.float64], plan: PlanEvent | None
+    ) -> Command:
+        """Back off level, looking at the blind point; then ask for a plan from there."""
+        back = self._backoff
+        assert back is not None
+        target, velocity = back.point(now_s)
+        if back.is_done(now_s, position_W):
+            self._backoff = None
+            self._v_ref = 0.0
+            self.wants_plan = True
+        to_blind = back.blind_W - position_W
+        if float(np.linalg.norm(to_blind[:2])) > 0.3:
+            self._heading = math.atan2(to_blind[1], to_blind[0])
+        return Command(target, velocity, self._heading, True, plan)
 
 
 def _wrap(angle_rad: float) -> float:

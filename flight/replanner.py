@@ -163,9 +163,12 @@ class Replanner:
             trigger = "no path" if since >= cfg.min_replan_interval_s else None
         elif self._block_m is not None:
             trigger = "blocked"
+        elif self._follower.wants_plan:  # backed off to look where the path went
+            trigger = "looked"
         else:
             trigger = "refresh" if since >= cfg.refresh_s else None
         if trigger is not None:
+            self._follower.wants_plan = False
             self._submit(now_s, position_W, trigger)
             if self.worker.mode == "inline":  # done already: fly it in this update
                 done = self.worker.poll(now_s)

@@ -26,7 +26,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.flight.flight_config import FlightConfig, default_timeout_s
+from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.mission import Mission
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
@@ -202,19 +202,13 @@ class _Run:
                 )
         return None
 
-    def _timeout_s(self, start_W: NDArray[np.float64]) -> float:
-        if self.cfg.timeout_s is not None:
-            return self.cfg.timeout_s
-        nav = self.nav
-        return default_timeout_s(
-            start_W, self.legs, nav.bounds_min_W, nav.bounds_max_W, nav.cruise_speed_m_s
-        )
-
     async def _cruise(self, state: VehicleTelemetry) -> None:
         r, cfg, nav, clock = self.result, self.cfg, self.nav, self.clock
         dt = 1.0 / cfg.control_rate_hz
         self.t_start = t_start = clock.now()
-        deadline = t_start + self._timeout_s(np.asarray(state.position_W))
+        deadline = t_start + cfg.mission_time_s(
+            state.position_W, self.legs, nav.bounds_min_W, nav.bounds_max_W, nav.cruise_speed_m_s
+        )
         nav.set_goal(self.legs[self.leg])
         next_tick = t_start
         last_say = -math.inf

@@ -22,25 +22,30 @@ from outcrop.planning.scene import Scene, scene_from_dict
 RADIUS_M = 0.35
 
 
-def wall_scene(opening_m: float | None, goal: tuple = (10.0, -1.0, 2.0)) -> Scene:
+def wall_scene(
+    opening_m: float | None,
+    goal: tuple = (10.0, -1.0, 2.0),
+    opening_z_m: float = 2.0,
+    start: tuple = (0.0, 1.0, 2.5),
+) -> Scene:
     """A wall across the bounds at x = 6 (0.5 m thick), with one square opening of
-    ``opening_m`` centred at (y, z) = (0, 2), or none."""
+    ``opening_m`` centred at (y, z) = (0, ``opening_z_m``), or none."""
     obstacles = []
     if opening_m is None:
         obstacles.append({"type": "box", "center": [6.0, 0.0, 2.5], "size": [0.5, 8.0, 5.0]})
     else:
-        h = opening_m / 2
+        h, z = opening_m / 2, opening_z_m
         for cy, sy, cz, sz in (
             ((-4 - h) / 2, 4 - h, 2.5, 5.0),
             ((4 + h) / 2, 4 - h, 2.5, 5.0),
-            (0.0, 2 * h, (2 - h) / 2, 2 - h),
-            (0.0, 2 * h, (5 + 2 + h) / 2, 3 - h),
+            (0.0, 2 * h, (z - h) / 2, z - h),
+            (0.0, 2 * h, (5 + z + h) / 2, 5 - z - h),
         ):
             obstacles.append({"type": "box", "center": [6.0, cy, cz], "size": [0.5, sy, sz]})
     return scene_from_dict(
         {
             "bounds": {"min": [-2.0, -4.0, 0.0], "max": [12.0, 4.0, 5.0]},
-            "start": [0.0, 1.0, 2.5],
+            "start": list(start),
             "goal": list(goal),
             "vehicle": {"radius_m": RADIUS_M},
             "obstacles": obstacles,
@@ -51,7 +56,7 @@ def wall_scene(opening_m: float | None, goal: tuple = (10.0, -1.0, 2.0)) -> Scen
 
 def fly(
     scene: Scene, goal: np.ndarray, clearance_m: float = 0.5, record: Path | None = None
-) -> tuple[FlightResult, SimVehicle]:
+) -> tuple[FlightResult, SimVehicle, Navigator]:
     """Fly to ``goal``; with ``record``, a recording there too."""
     sensor = SceneDepthSensor(scene, DepthSensorConfig(seed=2))
     config = NavigatorConfig(
@@ -64,14 +69,14 @@ def fly(
     )
     if recorder is not None:
         recorder.finish(result.to_json(), nav.occupancy)
-    return result, sim
+    return result, sim, nav
 
 
 def test_an_opening_too_narrow_for_the_wanted_clearance_is_flown_at_less_and_said(
     tmp_path: Path,
 ) -> None:
     scene = wall_scene(1.5)  # 1.5 m: room for 0.4 m beyond the radius, not the wanted 0.5
-    result, sim = fly(scene, scene.goal_W, record=tmp_path / "rec")
+    result, sim, _ = fly(scene, scene.goal_W, record=tmp_path / "rec")
     assert result.status == "REACHED", result.reason
     assert sim.crash is None and result.min_clearance_m is not None
     assert 0.2 * 0.8 <= result.min_clearance_m < 0.5
@@ -86,7 +91,7 @@ def test_an_opening_too_narrow_for_the_wanted_clearance_is_flown_at_less_and_sai
 def test_a_goal_at_a_photo_stand_off_is_reached_slowly_without_touching() -> None:
     scene = wall_scene(None)
     goal = np.array([6.0 - 0.25 - 0.7, -1.0, 2.0])  # 0.7 m from the wall's face
-    result, sim = fly(scene, goal, clearance_m=0.3)
+    result, sim, _ = fly(scene, goal, clearance_m=0.3)
     assert result.status == "REACHED", result.reason
     assert sim.crash is None
     assert result.goal_error_m is not None and result.goal_error_m < 0.3
@@ -97,11 +102,23 @@ def test_a_goal_at_a_photo_stand_off_is_reached_slowly_without_touching() -> Non
 
 def test_a_goal_behind_a_wall_across_the_bounds_ends_unreachable_with_the_reason() -> None:
     scene = wall_scene(None)
-    result, sim = fly(scene, scene.goal_W)
+    result, sim, _ = fly(scene, scene.goal_W)
     assert result.status == "UNREACHABLE", result.reason
     assert result.reason is not None and "clearance floor" in result.reason
     assert sim.crash is None and result.time_s > 8.0
     assert result.min_clearance_m is not None and result.min_clearance_m > 0.4
+
+
+def test_a_wide_sensor_backs_off_to_see_a_sill_before_descending_to_it() -> None:
+    """Taken off 1.35 m in front of a wall at 3.8 m, above an opening 2.1 m across whose
+    lintel is at 2.65 m: the plan dives under the lintel toward a sill the camera has not
+    seen (without looking first the vehicle passed 0.21 m from it); the vehicle backs off,
+    level, and passes from where the camera sees the opening whole."""
+    scene = wall_scene(2.1, goal=(9.5, 2.0, 3.8), opening_z_m=1.6, start=(4.4, -0.2, 3.8))
+    result, sim, nav = fly(scene, scene.goal_W)
+    assert result.status == "REACHED", result.reason
+    assert sim.crash is None and nav.n_backoffs >= 1
+    assert result.min_clearance_m is not None and result.min_clearance_m >= 0.4
 
 
 def test_the_bench_compares_the_clearance_flown_with_the_clearance_planned() -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from outcrop.flight.flight_config import default_timeout_s
+from outcrop.flight.flight_config import FlightConfig, default_timeout_s
 from outcrop.flight.mission import Mission, MissionError, load_mission
 
 
@@ -104,3 +104,5 @@ def test_the_default_time_limit_leaves_room_to_search_the_bounds() -> None:
     t = default_timeout_s([0.0, 0.0, 2.0], legs, lo, hi, 2.0)
     assert t == pytest.approx(30.0 + 3.0 * (14.0 + 15.0) / 2.0)
     assert default_timeout_s([0.0, 0.0, 2.0], legs, lo, hi, 1.0) > t  # slower: more time
+    assert FlightConfig().mission_time_s([0.0, 0.0, 2.0], legs, lo, hi, 2.0) == t
+    assert FlightConfig(timeout_s=12.0).mission_time_s([0.0, 0.0, 2.0], legs, lo, hi, 2.0) == 12.0

@@ -17,7 +17,8 @@ clearance lowered to fit the goal, :func:`bench_clearance_m`).  Per flight:
 - time to goal against the straight-line distance over the cruise speed flown (2 m/s; the
   navigator holds a narrow sensor such as the Evo 64px to 1 m/s);
 - replans, fallbacks, plans abandoned at their deadline, failsafes, the Evo's looks above
-  and below openings (``outcrop.flight.vertical_look``); loop latency (frame in → set
+  and below openings (``outcrop.flight.vertical_look``), the RealSense's back-offs to look
+  where a steep path goes (``outcrop.flight.blind_look``); loop latency (frame in → set
   point out, wall clock) and the control tick's own wall-clock work (its period in real
   time, when above 50 ms), both without lock-step's waits for the planner; the tick's
   work leaves out the simulated sensor's rendering (a live sensor's driver delivers
@@ -116,6 +117,7 @@ def fly_bench_scene(family: str, seed: int, sensor: str) -> dict:
         "tick_p99_ms": round(float(np.percentile(tick, 99)), 2) if len(tick) else None,
         "tick_max_ms": round(float(tick.max()), 2) if len(tick) else None,
         "nods": navigator.n_nods,
+        "backoffs": navigator.n_backoffs,
         "failsafes": len(result.failsafes),
         "latency_ms": [round(float(v), 2) for v in lat],
         "plan_ms": [round(float(v), 2) for v in result.plan_ms],
