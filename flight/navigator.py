@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from outcrop.flight.blind_look import BlindConfig, BlindLook
 from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
+from outcrop.flight.landing import landing_spot
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.path_follower import PathFollower
@@ -238,6 +239,19 @@ class Navigator:
     def path_clearance_m(self) -> float:
         """The clearance the path being flown keeps from the map [m] (NaN: no path)."""
         return self._plans.path_clearance_m if len(self.path_W) >= 2 else math.nan
+
+    def landing_spot(self, position_W: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Where to land from ``position_W``: None (here) when the column below keeps the
+        wanted clearance from the map, else the nearest level spot whose column does
+        (``outcrop.flight.landing``)."""
+        problem = self._plans.problem
+        if problem is None:
+            return None
+        radius = self.config.vehicle_radius_m
+        return landing_spot(
+            problem.geometry, np.asarray(position_W, dtype=np.float64), radius + self.clearance_m,
+            radius + self.floor_m, self.bounds_min_W, self.bounds_max_W,
+        )  # fmt: skip
 
     def unreachable(self, now_s: float) -> str | None:
         """Why the goal cannot be reached: no plan kept the clearance floor for

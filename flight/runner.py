@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
+from outcrop.flight.landing import fly_level_to
 from outcrop.flight.mission import Mission
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
 from outcrop.flight.strategy import Command, PlanEvent, Strategy
@@ -148,7 +149,7 @@ class _Run:
         r.replans, r.fallbacks = self.nav.n_plans, self.nav.n_fallbacks
         r.abandoned_plans = self.nav.n_abandoned
         r.failsafes = [e.to_json() for e in self.supervisor.events]
-        r.clearance_m, r.clearance_floor_m = self.nav.config.clearance_m, self._floor_m()
+        r.clearance_m, r.clearance_floor_m = self.nav.config.clearance_m, self.nav.floor_m
         self._measure_clearance()
         if r.track_W:
             r.goal_error_m = float(np.linalg.norm(r.track_W[-1] - self.legs[self.leg]))
@@ -182,7 +183,7 @@ class _Run:
         closer to an obstacle than the clearance floor allows."""
         lo, hi = self.nav.bounds_min_W, self.nav.bounds_max_W
         radius = self.nav.config.vehicle_radius_m
-        need = self._floor_m()
+        need = self.nav.floor_m
         need = self.nav.config.clearance_m if need is None else need
         for i, p in enumerate(legs):
             if np.any(p < lo) or np.any(p > hi):
@@ -272,6 +273,10 @@ class _Run:
                     r.reason = nav.goal_note
                     self._say(f"{now - t_start:6.1f} s  REACHED the goal")
                     if cfg.land_at_end:
+                        spot = nav.landing_spot(position)  # clear of rock all the way down
+                        if spot is not None:
+                            rate = cfg.control_rate_hz
+                            await fly_level_to(self.vehicle, clock, spot, rate, self._say)
                         await self._end(Verdict.LAND)
                     return
                 if not last:
@@ -335,26 +340,14 @@ class _Run:
             if self.recorder is not None:
                 p = command.plan
                 self.recorder.add_plan(
-                    p.time_s,
-                    p.start_W,
-                    p.goal_W,
-                    p.path_W,
-                    p.status,
-                    p.fallback,
-                    p.time_ms,
+                    p.time_s, p.start_W, p.goal_W, p.path_W, p.status, p.fallback, p.time_ms,
                     p.reason,
-                )
+                )  # fmt: skip
         n_events = len(self.supervisor.events)
         verdict = self.supervisor.check(
-            now,
-            position,
-            velocity,
-            state.battery_fraction,
-            self.last_frame_s,
-            self.fuse_s,
-            command.path_ok,
-            self.path_reason,
-        )
+            now, position, velocity, state.battery_fraction, self.last_frame_s, self.fuse_s,
+            command.path_ok, self.path_reason,
+        )  # fmt: skip
         for event in self.supervisor.events[n_events:]:
             self._say(f"failsafe: {event.kind}: {event.cause}")
             self._event(event.time_s, event.kind, event.cause)
@@ -380,10 +373,6 @@ class _Run:
             self._event(plan.time_s, "LOW_CLEARANCE", cause)
         if not math.isnan(plan.clearance_m):
             self.low_clearance_m = low
-
-    def _floor_m(self) -> float | None:
-        floor = getattr(self.nav, "floor_m", None)  # a planning strategy's
-        return None if floor is None else float(floor)
 
     async def _end(self, verdict: Verdict) -> None:
         try:

@@ -153,7 +153,12 @@ class SidestepNavigator:
         """Never: the reactive mode has no map to tell."""
         return None
 
+    def landing_spot(self, position_W: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """None: the reactive mode lands where it is (it keeps no map to choose by)."""
+        return None
+
     path_clearance_m = math.nan  # no path is planned
+    floor_m: float | None = None  # nor any clearance below the wanted one
     goal_note: str | None = None
     planning_wait_s = 0.0
     n_abandoned = 0

@@ -100,6 +100,17 @@ def test_a_goal_at_a_photo_stand_off_is_reached_slowly_without_touching() -> Non
     assert result.min_clearance_m is not None and result.min_clearance_m > 0.2
 
 
+def test_after_a_goal_closer_to_rock_than_wanted_it_lands_where_the_clearance_holds() -> None:
+    scene = wall_scene(None)
+    face = 6.0 - 0.25
+    goal = np.array([face - 0.6, -1.0, 2.0])  # 0.25 m beyond the radius: below the wanted 0.5
+    result, sim, _ = fly(scene, goal)
+    assert result.status == "REACHED", result.reason
+    assert sim.crash is None and sim.position_W[2] < 0.05  # landed, without touching
+    assert face - sim.position_W[0] >= RADIUS_M + 0.5 - 0.15  # the wanted clearance, ± drift
+    assert abs(sim.position_W[1] - goal[1]) < 0.5  # straight out from the face
+
+
 def test_a_goal_behind_a_wall_across_the_bounds_ends_unreachable_with_the_reason() -> None:
     scene = wall_scene(None)
     result, sim, _ = fly(scene, scene.goal_W)
