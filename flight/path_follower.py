@@ -4,7 +4,8 @@ A reference point runs along the path at a speed limited by the cruise speed, br
 the goal and for turns (lateral acceleration), and the heading error (the sensor must look
 where the vehicle goes); it leads the vehicle's own projection on the path by at most
 ``lead_m``.  Position plus velocity feed-forward is what PX4's offboard position control
-tracks best.  A narrow sensor flies faster than a crawl only along path it has seen free,
+tracks best.  A narrow sensor flies faster than a crawl only along path it has seen free
+(the centre line and the tube's sides, radius + half the clearance across it),
 sweeps its yaw, and stops short of an opening whose sill and lintel it has not seen to look
 above and below it (``outcrop.flight.vertical_look``).  A wide sensor stops short of where
 the path climbs or descends more steeply than it sees into space it has not seen, and
@@ -199,17 +200,24 @@ class PathFollower:
         return limit
 
     def _seen_free_ahead_m(self) -> float:
-        """Path length from the vehicle to the first point of the path the map has not
-        seen free (up to ``look_ahead_m``); also remembers where that point is."""
+        """Path length from the vehicle to the first point of the path, or of the sides of
+        its tube, the map has not seen free (up to ``look_ahead_m``); also remembers where
+        that point is (the sensor turns to it)."""
         cfg = self.config
         offsets = np.arange(0.0, cfg.look_ahead_m + 1e-9, 0.5 * cfg.map_resolution_m)
         points = np.array([self._point_at(self._s_proj + d) for d in offsets])
-        unknown = self.map.is_unseen(points)
+        tangents = np.array([self._tangent(self._s_proj + d) for d in offsets])
+        across = np.column_stack([-tangents[:, 1], tangents[:, 0], np.zeros(len(offsets))])
+        across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-6)
+        side = cfg.vehicle_radius_m + 0.5 * cfg.clearance_m  # the tube's sides, seen too
+        probes = np.stack([points, points + side * across, points - side * across], axis=1)
+        unknown = np.any(self.map.is_unseen(probes.reshape(-1, 3)).reshape(-1, 3), axis=1)
         if not np.any(unknown):
             self._unseen_W = None
             return cfg.look_ahead_m
         i = int(np.argmax(unknown))
-        self._unseen_W = points[i]
+        which = int(np.argmax(self.map.is_unseen(probes[i])))
+        self._unseen_W = probes[i, which]
         return float(offsets[i])
 
     def _next_gate(self, geometry: BoxGeometry | None) -> tuple[float, NDArray[np.float64]] | None:
