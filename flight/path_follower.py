@@ -8,8 +8,8 @@ tracks best.  A narrow sensor flies faster than a crawl only along path it has s
 (the centre line and the tube's sides, radius + half the clearance across it),
 sweeps its yaw, and stops short of an opening whose sill and lintel it has not seen to look
 above and below it (``outcrop.flight.vertical_look``).  A wide sensor stops short of where
-the path climbs or descends more steeply than it sees into space it has not seen, and
-backs off to look at it (``outcrop.flight.blind_look``).
+the path descends more steeply than it sees into space it has not seen, and backs off to
+look at it (``outcrop.flight.blind_look``).
 """
 
 from __future__ import annotations
