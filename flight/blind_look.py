@@ -8,9 +8,10 @@ sample where the path descends more steeply than α − ``margin_deg`` and the v
 underside (its radius below the path) is unknown in the map.  The vehicle stops short of
 it and backs off, level, away from where the path goes on, until the end of the steep
 stretch lies within α − ``margin_deg`` below the horizontal, looking at the blind point on
-the way; the new plan from there runs shallower, through space the camera has seen.  A
-blind point is looked at once (``memory_m``); one that cannot be looked at (no room to
-back off, or looked at already) is flown at a crawl.
+the way; the back-off goes through space seen free only (it looks the other way).  The
+new plan from there runs shallower, through space the camera has seen.  A blind point is
+looked at once (``memory_m``); one that cannot be looked at (no room to back off, or
+looked at already) is flown at a crawl.
 
 Climbs are left alone: climbing in front of what it goes over, the camera sees that face
 rise with it, and backing off before every climb over an obstacle's unseen top (a pillar
@@ -193,8 +194,24 @@ class BlindLook:
             target = position_W + back * u
             inside = bool(np.all(target >= lo) and np.all(target <= hi))
             leg = np.vstack([position_W, target])
-            if inside and np.all(geometry.segments_clear(leg, self.keep_m)):
+            if (
+                inside
+                and np.all(geometry.segments_clear(leg, self.keep_m))
+                and self._seen_free(position_W, u, back)
+            ):
                 self.n_backoffs += 1
                 return BackOff(position_W.copy(), target, blind_W.copy(), now_s, cfg.speed_m_s)
             back -= _STEP_M
         return None
+
+    def _seen_free(
+        self, position_W: NDArray[np.float64], u: NDArray[np.float64], back: float
+    ) -> bool:
+        """Is the space the vehicle sweeps backing off ``back`` metres along ``u`` seen free?
+        (It backs off looking the other way: behind a wall it has just passed, the wall's
+        back face may never have been seen.)"""
+        across = np.array([-u[1], u[0], 0.0])
+        r = self.radius_m
+        centres = position_W + np.arange(0.0, back + 1e-9, _STEP_M)[:, None] * u
+        probes = np.vstack([centres + r * u, centres + r * across, centres - r * across])
+        return bool(np.all(self.occupancy.query(probes) == int(Occupancy.FREE)))

@@ -14,23 +14,27 @@ from outcrop.planning.box_geometry import BoxGeometry
 
 LO, HI = np.array([0.0, -5.0, 0.0]), np.array([12.0, 5.0, 6.0])
 EYE = np.array([3.0, 0.0, 4.0])  # where the camera looked from, along +x
+NO_BOXES = BoxGeometry(np.zeros((0, 3)), np.zeros((0, 3)), 2.0)
 HALF_VFOV = math.radians(29.0)
 
 
-def seen_map() -> OccupancyMap:
+def seen_map(approach: bool = True) -> OccupancyMap:
     """What a camera at EYE looking along +x saw of a wall at x = 6: its band ±29° about
-    the horizontal (z 2.34..5.66 at the wall), and the free space in front of it."""
+    the horizontal (z 2.34..5.66 at the wall), and the free space in front of it; with
+    ``approach``, also what it saw of the wall from 3.5 m farther back on its way there."""
     occupancy = OccupancyMap(MappingConfig(resolution_m=0.1, max_range_m=10.0))
     z = np.linspace(EYE[2] - 3 * math.tan(HALF_VFOV), EYE[2] + 3 * math.tan(HALF_VFOV), 60)
     y = np.linspace(-1.5, 1.5, 60)
     yy, zz = np.meshgrid(y, z)
     wall = np.column_stack([np.full(yy.size, 6.0), yy.ravel(), zz.ravel()])
+    if approach:
+        occupancy.insert_points(wall, EYE - [3.5, 0.0, 0.0])
     occupancy.insert_points(wall, EYE)
     return occupancy
 
 
-def blind_look(config: BlindConfig | None = None) -> BlindLook:
-    return BlindLook(seen_map(), LO, HI, 0.35, 0.75, HALF_VFOV, config)
+def blind_look(config: BlindConfig | None = None, approach: bool = True) -> BlindLook:
+    return BlindLook(seen_map(approach), LO, HI, 0.35, 0.75, HALF_VFOV, config)
 
 
 def straight(a: list[float], b: list[float], n: int = 31) -> tuple[np.ndarray, np.ndarray]:
@@ -84,6 +88,13 @@ def test_the_back_off_is_shortened_by_what_is_behind_and_the_bounds() -> None:
     assert back is not None and back.to_W[0] >= 2.3 + 0.75 - 1e-9  # keeps off the wall behind
     boxed_in = BoxGeometry(np.array([[3.4, -5.0, 0.0]]), np.array([[3.6, 5.0, 6.0]]), 2.0)
     assert look.plan_backoff(0.0, points[0], points[3], points[-1], points[-1], boxed_in) is None
+
+
+def test_the_back_off_goes_only_through_space_seen_free() -> None:
+    look = blind_look(approach=False)  # nothing seen behind the camera at EYE
+    points, tangents = straight([4.0, 0.0, 4.0], [4.3, 0.0, 3.0])
+    back = look.plan_backoff(0.0, points[0], points[3], points[-1], points[-1], NO_BOXES)
+    assert back is not None and back.to_W[0] >= EYE[0] + 0.35 - 0.1  # its back edge seen
 
 
 def test_a_back_off_runs_level_at_its_speed_and_ends_there() -> None:

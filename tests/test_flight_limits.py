@@ -120,15 +120,15 @@ def test_a_goal_behind_a_wall_across_the_bounds_ends_unreachable_with_the_reason
     assert result.min_clearance_m is not None and result.min_clearance_m > 0.4
 
 
-def test_a_wide_sensor_backs_off_to_see_a_sill_before_descending_to_it() -> None:
+def test_a_wide_sensor_does_not_dive_blind_onto_a_sill() -> None:
     """Taken off 1.35 m in front of a wall at 3.8 m, above an opening 2.1 m across whose
     lintel is at 2.65 m: the plan dives under the lintel toward a sill the camera has not
-    seen (without looking first the vehicle passed 0.21 m from it); the vehicle backs off,
-    level, and passes from where the camera sees the opening whole."""
+    seen (flown at speed the vehicle passed 0.21 m from it).  Nothing behind the vehicle
+    was seen (it took off there), so it cannot back off: it stops and crawls down."""
     scene = wall_scene(2.1, goal=(9.5, 2.0, 3.8), opening_z_m=1.6, start=(4.4, -0.2, 3.8))
     result, sim, nav = fly(scene, scene.goal_W)
     assert result.status == "REACHED", result.reason
-    assert sim.crash is None and nav.n_backoffs >= 1
+    assert sim.crash is None and nav.n_backoffs == 0
     assert result.min_clearance_m is not None and result.min_clearance_m >= 0.4
 
 

@@ -19,7 +19,6 @@ from scipy import ndimage
 from test_scenarios import (
     ENDPOINT_CENTRE_CLEARANCE_M,
     PATH_CENTRE_CLEARANCE_M,
-    half_extent,
     nearest_surface,
     segment_clearance,
     surface_distance,
@@ -107,16 +106,6 @@ def test_standoff_is_generated_but_not_a_planner_bench_family() -> None:
     assert "standoff" not in FAMILIES
     assert "tall-face" in FAMILIES and "forest-dense" in FAMILIES
     assert generate("standoff", 4)["name"] == "standoff-004"
-
-
-@pytest.mark.parametrize("family", NEW_FAMILIES)
-@pytest.mark.parametrize("seed", SEEDS)
-def test_obstacles_lie_inside_the_bounds(family: str, seed: int) -> None:
-    scene = generate(family, seed)
-    lo, hi = np.asarray(scene["bounds"]["min"]), np.asarray(scene["bounds"]["max"])
-    for ob in scene["obstacles"]:
-        c, h = np.asarray(ob["center"]), half_extent(ob)
-        assert np.all(c - h >= lo - 1e-9) and np.all(c + h <= hi + 1e-9), ob
 
 
 @pytest.mark.parametrize("family", NEW_FAMILIES)

@@ -18,6 +18,7 @@ from scipy import ndimage
 from outcrop.planning.scenarios import (
     ENDPOINT_CLEARANCE_M,
     FAMILIES,
+    FLIGHT_ONLY_FAMILIES,
     PATH_CLEARANCE_M,
     VEHICLE_RADIUS_M,
     generate,
@@ -179,8 +180,8 @@ def test_start_and_goal_keep_their_clearance(family: str, seed: int) -> None:
         assert nearest_surface(scene, np.asarray(p)) >= ENDPOINT_CENTRE_CLEARANCE_M
 
 
-@pytest.mark.parametrize("family", FAMILIES)
-@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("family", FAMILIES + FLIGHT_ONLY_FAMILIES)
+@pytest.mark.parametrize("seed", range(12))
 def test_obstacles_lie_inside_the_bounds(family: str, seed: int) -> None:
     scene = generate(family, seed)
     lo, hi = np.asarray(scene["bounds"]["min"]), np.asarray(scene["bounds"]["max"])
