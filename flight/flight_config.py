@@ -9,7 +9,7 @@ from numpy.typing import ArrayLike
 
 from outcrop.flight.supervisor import SupervisorConfig
 
-__all__ = ["FlightConfig", "default_timeout_s"]
+__all__ = ["FlightConfig"]
 
 
 @dataclass(frozen=True)
@@ -55,24 +55,14 @@ class FlightConfig:
         bounds_max_W: ArrayLike,
         cruise_m_s: float,
     ) -> float:
-        """``timeout_s``, or when it is None :func:`default_timeout_s` of the mission [s]."""
+        """The mission time of a flight from ``start_W`` along the waypoints ``legs_W``
+        (N, 3) [s]: ``timeout_s``, or when it is None 30 s + 3 × (the legs' length + the
+        bounds' horizontal diagonal) / the cruise speed.  The map is unknown at take-off,
+        so a way round may have to be searched for, across as much as the bounds'
+        horizontal extent."""
         if self.timeout_s is not None:
             return self.timeout_s
-        return default_timeout_s(start_W, legs_W, bounds_min_W, bounds_max_W, cruise_m_s)
-
-
-def default_timeout_s(
-    start_W: ArrayLike,
-    legs_W: ArrayLike,
-    bounds_min_W: ArrayLike,
-    bounds_max_W: ArrayLike,
-    cruise_m_s: float,
-) -> float:
-    """The mission time a flight from ``start_W`` along the waypoints ``legs_W`` (N, 3) gets
-    when none is given [s]: 30 s + 3 × (the legs' length + the bounds' horizontal diagonal)
-    / the cruise speed.  The map is unknown at take-off, so a way round may have to be
-    searched for, across as much as the bounds' horizontal extent."""
-    points = np.vstack([np.asarray(start_W, dtype=float).reshape(1, 3), legs_W])
-    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-    extent = np.asarray(bounds_max_W, dtype=float) - np.asarray(bounds_min_W, dtype=float)
-    return 30.0 + 3.0 * (length + float(np.linalg.norm(extent[:2]))) / cruise_m_s
+        points = np.vstack([np.asarray(start_W, dtype=float).reshape(1, 3), legs_W])
+        length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+        extent = np.asarray(bounds_max_W, dtype=float) - np.asarray(bounds_min_W, dtype=float)
+        return 30.0 + 3.0 * (length + float(np.linalg.norm(extent[:2]))) / cruise_m_s

@@ -205,43 +205,49 @@ class PathFollower:
         that point is (the sensor turns to it)."""
         cfg = self.config
         offsets = np.arange(0.0, cfg.look_ahead_m + 1e-9, 0.5 * cfg.map_resolution_m)
-        points = np.array([self._point_at(self._s_proj + d) for d in offsets])
-        tangents = np.array([self._tangent(self._s_proj + d) for d in offsets])
+        points, tangents = self._samples(self._s_proj + offsets)
         across = np.column_stack([-tangents[:, 1], tangents[:, 0], np.zeros(len(offsets))])
         across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-6)
         side = cfg.vehicle_radius_m + 0.5 * cfg.clearance_m  # the tube's sides, seen too
         probes = np.stack([points, points + side * across, points - side * across], axis=1)
-        unknown = np.any(self.map.is_unseen(probes.reshape(-1, 3)).reshape(-1, 3), axis=1)
+        unseen = self.map.is_unseen(probes.reshape(-1, 3)).reshape(-1, 3)
+        unknown = np.any(unseen, axis=1)
         if not np.any(unknown):
             self._unseen_W = None
             return cfg.look_ahead_m
         i = int(np.argmax(unknown))
-        which = int(np.argmax(self.map.is_unseen(probes[i])))
-        self._unseen_W = probes[i, which]
+        self._unseen_W = probes[i, int(np.argmax(unseen[i]))]
         return float(offsets[i])
+
+    def _ahead(self, from_m: float, to_m: float) -> NDArray[np.float64]:
+        """Arc lengths from ``from_m`` to ``to_m`` ahead of the vehicle's projection, every
+        ``_GATE_STEP_M``, short of the path's end."""
+        s = self._s_proj + np.arange(from_m, to_m + 1e-9, _GATE_STEP_M)
+        return s[s < self._s[-1]]
+
+    def _samples(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The path's points and unit tangents, (N, 3) each, at arc lengths ``s``."""
+        points = np.array([self._point_at(v) for v in s]).reshape(-1, 3)
+        tangents = np.array([self._tangent(v) for v in s]).reshape(-1, 3)
+        return points, tangents
 
     def _next_gate(self, geometry: BoxGeometry | None) -> tuple[float, NDArray[np.float64]] | None:
         """Arc length and points of the next opening ahead whose sill and lintel the
         sensor has not seen (``outcrop.flight.vertical_look``), if any."""
         assert self._look is not None and geometry is not None
         look = self._look.config
-        offsets = np.arange(look.min_ahead_m, look.search_m + 1e-9, _GATE_STEP_M)
-        offsets = offsets[self._s_proj + offsets < self._s[-1]]
-        s = self._s_proj + offsets
-        points = np.array([self._point_at(v) for v in s]).reshape(-1, 3)
-        tangents = np.array([self._tangent(v) for v in s]).reshape(-1, 3)
+        s = self._ahead(look.min_ahead_m, look.search_m)
+        points, tangents = self._samples(s)
         gate = self._look.find_gate(points, tangents, geometry)
         return None if gate is None else (float(s[gate[0]]), gate[1])
 
     def _next_blind(self, position_W: NDArray[np.float64]) -> _Blind | None:
         """The next blind point ahead (``outcrop.flight.blind_look``), if any."""
         assert self._blind_look is not None
-        offsets = np.arange(0.0, self._blind_look.config.search_m + 1e-9, _GATE_STEP_M)
-        s = self._s_proj + offsets[self._s_proj + offsets < self._s[-1]]
+        s = self._ahead(0.0, self._blind_look.config.search_m)
         if len(s) == 0:
             return None
-        points = np.array([self._point_at(v) for v in s]).reshape(-1, 3)
-        tangents = np.array([self._tangent(v) for v in s]).reshape(-1, 3)
+        points, tangents = self._samples(s)
         found = self._blind_look.find_blind(points, tangents)
         if found is None:
             return None
@@ -353,7 +359,6 @@ class PathFollower:
         yaw = math.atan2(to_gate[1], to_gate[0])
         up = np.array([0.0, 0.0, 1.0])
         return Command(nod.anchor_W + dz * up, vz * up, yaw, True, plan)
-
 
     def _backing_off(
         self, now_s: float, position_W: NDArray[np.float64], plan: PlanEvent | None

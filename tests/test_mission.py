@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from outcrop.flight.flight_config import FlightConfig, default_timeout_s
+from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.mission import Mission, MissionError, load_mission
 
 
@@ -101,8 +101,7 @@ def test_the_mission_may_set_the_wanted_clearance_and_the_floor(tmp_path: Path) 
 def test_the_default_time_limit_leaves_room_to_search_the_bounds() -> None:
     legs = np.array([[6.0, 0.0, 2.0], [6.0, 8.0, 2.0]])  # 6 m then 8 m
     lo, hi = np.array([-1.0, -2.0, 0.0]), np.array([11.0, 7.0, 5.0])  # 12 m × 9 m: 15 m across
-    t = default_timeout_s([0.0, 0.0, 2.0], legs, lo, hi, 2.0)
+    t = FlightConfig().mission_time_s([0.0, 0.0, 2.0], legs, lo, hi, 2.0)
     assert t == pytest.approx(30.0 + 3.0 * (14.0 + 15.0) / 2.0)
-    assert default_timeout_s([0.0, 0.0, 2.0], legs, lo, hi, 1.0) > t  # slower: more time
-    assert FlightConfig().mission_time_s([0.0, 0.0, 2.0], legs, lo, hi, 2.0) == t
+    assert FlightConfig().mission_time_s([0.0, 0.0, 2.0], legs, lo, hi, 1.0) > t  # slower
     assert FlightConfig(timeout_s=12.0).mission_time_s([0.0, 0.0, 2.0], legs, lo, hi, 2.0) == 12.0
