@@ -177,7 +177,8 @@ class BlindLook:
         """A level back-off from ``position_W``, horizontally away from ``toward_W`` (where
         the path goes on past the steep stretch), until ``end_W``, the end of the steep
         stretch, lies within the steep limit of the horizontal; shortened to what the map
-        and the bounds leave room for; None when there is too little room (the blind point
+        and the bounds leave room for (keeping ``keep_m`` from the map, or, from closer,
+        coming no closer); None when there is too little room (the blind point
         ``blind_W`` is then remembered anyway: it is crawled through)."""
         cfg = self.config
         self.looked_W = np.vstack([self.looked_W, blind_W])
@@ -190,13 +191,14 @@ class BlindLook:
         have = float(np.linalg.norm(end_W[:2] - position_W[:2]))
         back = min(need - have, cfg.max_back_m)
         lo, hi = self.bounds_min_W + self.keep_m, self.bounds_max_W - self.keep_m
+        keep = min(self.keep_m, geometry.nearest_distance(position_W) - 0.01)  # no closer
         while back >= 2 * _STEP_M:
             target = position_W + back * u
             inside = bool(np.all(target >= lo) and np.all(target <= hi))
             leg = np.vstack([position_W, target])
             if (
                 inside
-                and np.all(geometry.segments_clear(leg, self.keep_m))
+                and np.all(geometry.segments_clear(leg, keep))
                 and self._seen_free(position_W, u, back)
             ):
                 self.n_backoffs += 1

@@ -1,11 +1,12 @@
-"""Where to land after a goal close to rock, and the level move there.
+"""Where to land at the end of a flight, and the level move there.
 
 A goal at a photo stand-off lies closer to rock than the wanted clearance; landing straight
-down from it descends the whole face at that distance, drifting with the wind.  So the
-vehicle first moves level, away from the mapped surface, to the nearest spot whose column
-down to the ground keeps the wanted clearance from every mapped box
-(:func:`landing_spot`), then lands (:func:`fly_level_to`).  A goal with room all the way
-down is landed from where the vehicle is.
+down from it descends the whole face at that distance, drifting with the wind.  A flight
+that ends without reaching its goal (TIMEOUT, UNREACHABLE) may end moving, beside rock.
+So the vehicle first stops and moves level, away from the mapped surface, to the nearest
+spot whose column down to the ground keeps the wanted clearance from every mapped box
+(:func:`landing_spot`), then lands (:func:`fly_level_to`).  Where its own column has room
+all the way down, it stops and lands where it is.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ __all__ = ["SPEED_M_S", "fly_level_to", "landing_spot"]
 _COLUMN_STEP_M = 0.1  # spacing of the column's samples
 _SEARCH_M, _SEARCH_STEP_M = 3.0, 0.1  # how far, in what steps, a landing spot is sought
 _DIRECTIONS = 32  # horizontal directions tried at each distance
-_ARRIVED_M = 0.15  # the move ends this close to the spot
+_ARRIVED_M, _STOPPED_M_S = 0.15, 0.2  # the move ends this close to the spot, this slow
 SPEED_M_S = 0.5
 """Speed of the level move to the landing spot [m/s] (close to rock: slow)."""
 
@@ -82,12 +83,14 @@ async def fly_level_to(
     speed_m_s: float = SPEED_M_S,
 ) -> None:
     """Stream set points (``rate_hz``) along the straight line from where the vehicle is to
-    ``spot_W`` at ``speed_m_s`` until it is there (or the move's time + 5 s has passed)."""
+    ``spot_W`` at ``speed_m_s`` until it is there and stopped (or the move's time + 5 s has
+    passed); with ``spot_W`` where the vehicle is, this brakes it to a stop."""
     state = await vehicle.telemetry()
     start, yaw = np.asarray(state.position_W, dtype=np.float64), state.yaw_enu_rad
     gap = float(np.linalg.norm(spot_W - start))
     unit = (spot_W - start) / max(gap, 1e-9)
-    say(f"moving {gap:.1f} m clear of the rock to land")
+    if gap >= 0.05:
+        say(f"moving {gap:.1f} m clear of the rock to land")
     t0 = clock.now()
     while (now := clock.now()) - t0 < gap / speed_m_s + 5.0:
         s = min(speed_m_s * (now - t0), gap)
@@ -95,6 +98,7 @@ async def fly_level_to(
             start + s * unit, unit * (speed_m_s if s < gap else 0.0), yaw
         )
         state = await vehicle.telemetry()
-        if s >= gap and float(np.linalg.norm(np.asarray(state.position_W) - spot_W)) < _ARRIVED_M:
+        there = float(np.linalg.norm(np.asarray(state.position_W) - spot_W)) < _ARRIVED_M
+        if s >= gap and there and float(np.linalg.norm(state.velocity_W)) < _STOPPED_M_S:
             return
         await clock.sleep_until(now + 1.0 / rate_hz)

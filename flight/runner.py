@@ -273,11 +273,7 @@ class _Run:
                     r.reason = nav.goal_note
                     self._say(f"{now - t_start:6.1f} s  REACHED the goal")
                     if cfg.land_at_end:
-                        spot = nav.landing_spot(position)  # clear of rock all the way down
-                        if spot is not None:
-                            rate = cfg.control_rate_hz
-                            await fly_level_to(self.vehicle, clock, spot, rate, self._say)
-                        await self._end(Verdict.LAND)
+                        await self._land_clear(clock, position)
                     return
                 if not last:
                     self.leg += 1
@@ -291,12 +287,12 @@ class _Run:
                 r.status, r.reason, r.time_s = "UNREACHABLE", unreachable, now - t_start
                 self._say(f"{now - t_start:6.1f} s  UNREACHABLE: {unreachable}")
                 self._event(now, "UNREACHABLE", unreachable)
-                await self._end(Verdict.LAND)
+                await self._land_clear(clock, position)
                 return
             if now >= deadline:
                 r.status, r.time_s = "TIMEOUT", now - t_start
                 r.reason = f"goal not reached within {deadline - t_start:.0f} s"
-                await self._end(Verdict.LAND)
+                await self._land_clear(clock, position)
                 return
             if now - last_say >= 1.0:
                 last_say = now
@@ -373,6 +369,15 @@ class _Run:
             self._event(plan.time_s, "LOW_CLEARANCE", cause)
         if not math.isnan(plan.clearance_m):
             self.low_clearance_m = low
+
+    async def _land_clear(self, clock: Clock, position_W: NDArray[np.float64]) -> None:
+        """Stop, move level to the nearest spot whose column down is clear of the mapped
+        rock (where the vehicle is, when its own column is), and land there: a flight that
+        ends beside rock, or still moving, does not drift onto it on the way down."""
+        spot = self.nav.landing_spot(position_W)
+        spot = position_W if spot is None else spot
+        await fly_level_to(self.vehicle, clock, spot, self.cfg.control_rate_hz, self._say)
+        await self._end(Verdict.LAND)
 
     async def _end(self, verdict: Verdict) -> None:
         try:

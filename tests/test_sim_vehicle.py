@@ -61,6 +61,22 @@ def test_offboard_loss_holds_then_lands_and_disarms() -> None:
     gcs.close()
 
 
+def test_a_land_commanded_while_moving_descends_where_it_was_commanded() -> None:
+    """As PX4's Land mode: the vehicle brakes back to the spot and descends over it (it
+    does not coast on toward whatever is beside it)."""
+    sim, gcs = make_lockstep()
+    with sim:
+        take_off(sim, gcs)
+        start_offboard(sim, gcs, lambda: gcs.setpoint_ned(velocity_ned=(2.0, 0.0, 0.0)))
+        run_for(sim, 2.0, lambda: gcs.setpoint_ned(velocity_ned=(2.0, 0.0, 0.0)))
+        assert sim.snapshot().velocity_W[1] > 1.5  # north at speed
+        spot = sim.position_W.copy()
+        assert gcs.command(sim, mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_ACCEPTED
+        run_until(sim, lambda: sim.landed_state == LandedState.ON_GROUND, limit_s=30.0)
+        assert np.linalg.norm(sim.position_W[:2] - spot[:2]) < 0.3
+    gcs.close()
+
+
 def test_arming_rules() -> None:
     sim, gcs = make_lockstep()
     with sim:

@@ -12,8 +12,9 @@ PX4 behaviour modelled (times in simulation seconds):
   disarms itself ``COM_DISARM_LAND`` s after landing and ``COM_DISARM_PRFLT`` s after
   arming when it never took off.
 - NAV_TAKEOFF climbs to param7 (AMSL) or, when that is NaN, to ``MIS_TAKEOFF_ALT`` above
-  home, then switches to HOLD. NAV_LAND descends at ``MPC_LAND_SPEED``; RTL climbs to
-  ``RTL_RETURN_ALT`` (if lower), flies home and lands.
+  home, then switches to HOLD. NAV_LAND descends at ``MPC_LAND_SPEED`` over where it was
+  commanded (the vehicle brakes back to that spot); RTL climbs to ``RTL_RETURN_ALT`` (if
+  lower), flies home and lands there.
 - OFFBOARD is accepted only when a SET_POSITION_TARGET_LOCAL_NED arrived within
   ``offboard_fresh_s`` (0.5 s). In OFFBOARD, no set point for longer than ``COM_OF_LOSS_T``
   (1 s) triggers the failsafe: HOLD at once, then LAND after ``failsafe_land_after_s``
@@ -100,6 +101,7 @@ class Px4Model:
         self._on_ground_since_s: float | None = 0.0
         self._rtl_phase = "climb"
         self._rtl_alt_m = config.rtl_return_alt_m
+        self._land_xy = (0.0, 0.0)  # where a landing descends: held from its start, as PX4
         self.battery_pct = config.battery_start_pct
 
     @property
@@ -239,6 +241,8 @@ class Px4Model:
         x, y, z = self.dynamics.position_W
         if mode in (Px4Mode.AUTO_LOITER, Px4Mode.POSCTL):
             self._setpoint = Setpoint(np.array([x, y, z]), None, self.dynamics.yaw_rad)
+        elif mode == Px4Mode.AUTO_LAND:
+            self._land_xy = (float(x), float(y))
         elif mode == Px4Mode.AUTO_RTL:
             self._rtl_phase = "climb"
         elif mode == Px4Mode.OFFBOARD:
@@ -307,7 +311,7 @@ class Px4Model:
                 self._set_mode(Px4Mode.AUTO_LOITER)
                 self._setpoint = Setpoint(target, None, dyn.yaw_rad)  # hold the take-off point
         elif self.mode == Px4Mode.AUTO_LAND:
-            self._setpoint = _descend(x, y, self.params["MPC_LAND_SPEED"], dyn.yaw_rad)
+            self._setpoint = _descend(*self._land_xy, self.params["MPC_LAND_SPEED"], dyn.yaw_rad)
         elif self.mode == Px4Mode.AUTO_RTL:
             self._update_rtl(x, y, z)
 
@@ -324,8 +328,9 @@ class Px4Model:
             self._setpoint = Setpoint(np.array([home_x, home_y, self._rtl_alt_m]), None, yaw)
             if math.hypot(x - home_x, y - home_y) < 0.3:
                 self._rtl_phase = "land"
+                self._land_xy = (float(home_x), float(home_y))
         if self._rtl_phase == "land":
-            self._setpoint = _descend(x, y, self.params["MPC_LAND_SPEED"], yaw)
+            self._setpoint = _descend(*self._land_xy, self.params["MPC_LAND_SPEED"], yaw)
 
     def _check_crash(self) -> None:
         if self.signed_distance is None or self.crash is not None:
