@@ -6,10 +6,12 @@ where the vehicle goes); it leads the vehicle's own projection on the path by at
 ``lead_m``.  Position plus velocity feed-forward is what PX4's offboard position control
 tracks best.  A narrow sensor flies faster than a crawl only along path it has seen free
 (the centre line and the tube's sides, radius + half the clearance across it),
-sweeps its yaw, and stops short of an opening whose sill and lintel it has not seen to look
-above and below it (``outcrop.flight.vertical_look``).  A wide sensor stops short of where
-the path descends more steeply than it sees into space it has not seen, and backs off to
-look at it (``outcrop.flight.blind_look``).
+sweeps its yaw, turns to face unseen path just ahead before it crawls into it (looking at
+the tube's side, it would crawl blind into a wall ahead), and stops short of an opening
+whose sill and lintel it has not seen to look above and below it
+(``outcrop.flight.vertical_look``).  A wide sensor stops short of where the path descends
+more steeply than it sees into space it has not seen, and backs off to look at it
+(``outcrop.flight.blind_look``).
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ _LOW_BEHIND_M = 0.3  # a low-clearance stretch is still slow just behind the veh
 _MIN_LEAD_M, _LEAD_S = 0.3, 0.5  # the reference's lead: at least this, or this much time
 _END_SHORT_M = 0.25  # the reference comes to rest this short of the end, then holds the end
 _APPROACH_M, _APPROACH_MIN_M_S = 1.0, 0.15  # the final approach to an end close to rock
+_TURN_FIRST_FROM_M, _TURN_FIRST_M = 0.3, 1.0  # a narrow sensor faces unseen path this near
+_HEADING_M, _HEADING_SEARCH_M = 0.5, 6.0  # the heading: toward path this far off, this near
 _AWAY_M = 0.5  # a back-off turns from the first path point at least this far sideways
 
 _Blind = tuple[float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], bool]
@@ -97,6 +101,7 @@ class PathFollower:
         self._v_ref = 0.0
         self._heading = 0.0
         self._unseen_W: NDArray[np.float64] | None = None
+        self._unseen_next_W: NDArray[np.float64] | None = None  # the path's, within reach
 
     def set_path(
         self,
@@ -152,7 +157,7 @@ class PathFollower:
     def _tangent(self, s: float) -> NDArray[np.float64]:
         return tangent(self.path_W, self._s, s)
 
-    def _speed_limit(self, yaw_rad: float) -> float:
+    def _speed_limit(self, position_W: NDArray[np.float64], yaw_rad: float) -> float:
         cfg = self.config
         s_end = float(self._s[-1])
         a = cfg.accel_m_s2
@@ -177,6 +182,8 @@ class PathFollower:
         if self.is_narrow:  # only as fast as the seen-free path ahead allows stopping
             seen = self._seen_free_ahead_m()
             limit = min(limit, max(cfg.crawl_speed_m_s, math.sqrt(2.0 * a * max(seen - 0.5, 0.0))))
+            if self._unseen_next_W is not None and not self._in_view(position_W, yaw_rad):
+                limit = 0.0  # the path just ahead is unseen and out of view: turn to it first
             if self._gate is not None:  # stop short of an opening not looked at
                 assert self._look is not None
                 short = self._gate[0] - self._look.config.standoff_m - self._s_ref
@@ -199,6 +206,18 @@ class PathFollower:
             limit *= max(0.15, math.cos(min(error, math.pi / 2)))
         return limit
 
+    def _heading_along(self, position_W: NDArray[np.float64]) -> float:
+        """The heading toward where the path goes: its point 2 m ahead, or, on a steep
+        stretch, the first point further on that lies ``_HEADING_M`` off horizontally (a
+        path climbing along a wall drifts toward it: the sensor must look that way); the
+        current heading on a vertical path."""
+        s = self._s_ref + np.arange(2.0, max(2.0, self._s[-1] - self._s_ref) + 1e-9, 0.25)
+        for at in s[: int(_HEADING_SEARCH_M / 0.25)]:
+            look = self._point_at(float(at)) - position_W
+            if float(np.linalg.norm(look[:2])) > _HEADING_M:
+                return math.atan2(look[1], look[0])
+        return self._heading
+
     def _seen_free_ahead_m(self) -> float:
         """Path length from the vehicle to the first point of the path, or of the sides of
         its tube, the map has not seen free (up to ``look_ahead_m``); also remembers where
@@ -212,12 +231,26 @@ class PathFollower:
         probes = np.stack([points, points + side * across, points - side * across], axis=1)
         unseen = self.map.is_unseen(probes.reshape(-1, 3)).reshape(-1, 3)
         unknown = np.any(unseen, axis=1)
+        reach = (offsets >= _TURN_FIRST_FROM_M) & (offsets <= _TURN_FIRST_M)
+        near = np.flatnonzero(unseen[:, 0] & reach)
+        self._unseen_next_W = points[near[0]] if len(near) else None
         if not np.any(unknown):
             self._unseen_W = None
             return cfg.look_ahead_m
         i = int(np.argmax(unknown))
         self._unseen_W = probes[i, int(np.argmax(unseen[i]))]
         return float(offsets[i])
+
+    def _in_view(self, position_W: NDArray[np.float64], yaw_rad: float) -> bool:
+        """Is the unseen path point just ahead within the sensor's horizontal view (or
+        straight above or below the vehicle, where turning does not help)?"""
+        assert self._unseen_next_W is not None
+        to = self._unseen_next_W - position_W
+        if float(np.linalg.norm(to[:2])) < _TURN_FIRST_FROM_M:
+            return True
+        intr = self.sensor.intrinsics
+        half_rad = math.atan(0.5 * intr.width / intr.fx)
+        return abs(_wrap(math.atan2(to[1], to[0]) - yaw_rad)) <= half_rad
 
     def _ahead(self, from_m: float, to_m: float) -> NDArray[np.float64]:
         """Arc lengths from ``from_m`` to ``to_m`` ahead of the vehicle's projection, every
@@ -293,7 +326,7 @@ class PathFollower:
         self._s_ref = max(self._s_ref, self._s_proj)
         self._gate = self._next_gate(geometry) if self.is_narrow else None
         self._blind = self._next_blind(position_W) if self._blind_look is not None else None
-        limit = self._speed_limit(yaw_rad)
+        limit = self._speed_limit(position_W, yaw_rad)
         self._v_ref = min(limit, self._v_ref + cfg.accel_m_s2 * dt_s)
         end = (
             self._s[-1]
@@ -334,11 +367,10 @@ class PathFollower:
                 return self._backing_off(now_s, position_W, plan)
         tangent = self._tangent(self._s_ref)
         velocity = self._v_ref * tangent
-        look = self._point_at(self._s_ref + 2.0) - position_W
-        if float(np.linalg.norm(look[:2])) > 0.5:
-            self._heading = math.atan2(look[1], look[0])
+        self._heading = self._heading_along(position_W)
         yaw = self.scan(now_s, self._heading)
-        unseen = self._gate[1][0] if self._gate is not None else self._unseen_W
+        unseen = self._unseen_next_W if self._unseen_next_W is not None else self._unseen_W
+        unseen = self._gate[1][0] if self._gate is not None else unseen
         if unseen is not None:  # a narrow sensor looks at the opening, or the unseen path
             to_unseen = unseen - position_W
             if float(np.linalg.norm(to_unseen[:2])) > 0.3:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.flight.path_track import level
+from outcrop.flight.path_track import arc_lengths, level, point_at
 from outcrop.planning.box_geometry import BoxGeometry, BoxProblem
 from outcrop.planning.metrics import sample_path
 from outcrop.planning.planner import PlannerConfig, PlanOutcome, build_field, plan_scene
@@ -122,14 +122,38 @@ def plan_snapshot(snap: Snapshot) -> JobResult:
             return JobResult(problem, outcome, float(levels[i]), note, _ms(t0))
     assert outcome is not None
     if outcome.result.status == PlanStatus.START_IN_COLLISION:
-        # too close already (an obstacle seen late): leave with what clearance there is
+        # too close already (an obstacle seen late): plan with what clearance there is, but
+        # fly that path only as a way out, to where it keeps the floor again (planned with
+        # none: the next plan, from there, keeps the floor)
         clearance = max(0.0, d_start - 0.1)
         left_s = snap.budget_s - (time.perf_counter() - t0)
         ompl = replace(snap.planner.ompl, time_limit_s=_ompl_budget(snap.planner, left_s))
         reduced = replace(snap.planner, clearance_m=clearance, ompl=ompl)
         outcome = plan_scene(problem, reduced, build_field(problem, reduced))
-        return JobResult(problem, outcome, clearance, note, _ms(t0))
+        if outcome.is_success:
+            outcome = _way_out(outcome, geometry, radius + snap.floor_m + _MARGIN_M, d_start)
+        return JobResult(problem, outcome, 0.0, note, _ms(t0))
     return JobResult(problem, outcome, float(levels[-1]), note, _ms(t0))
+
+
+def _way_out(
+    outcome: PlanOutcome, geometry: BoxGeometry, need_m: float, d_start_m: float
+) -> PlanOutcome:
+    """``outcome``'s path cut where it first keeps ``need_m`` from the boxes (whole, if it
+    never does), and why."""
+    path = outcome.result.path_W
+    samples = sample_path(path, 0.05)
+    keeps = np.flatnonzero(geometry.signed_distance(samples) >= need_m)
+    if len(keeps):
+        s = arc_lengths(path)
+        at = float(np.linalg.norm(np.diff(samples[: keeps[0] + 1], axis=0), axis=1).sum())
+        head = path[: int(np.searchsorted(s, at, side="right"))]
+        path = np.vstack([head, point_at(path, s, at)]) if at > s[len(head) - 1] else head
+    why = (
+        f"the start is {d_start_m:.2f} m from an obstacle (beyond the vehicle radius), "
+        "below the clearance floor: leaving along a path planned with less"
+    )
+    return replace(outcome, result=replace(outcome.result, path_W=path, reason=why))
 
 
 def _ompl_budget(planner: PlannerConfig, level_s: float) -> float:

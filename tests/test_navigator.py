@@ -93,10 +93,16 @@ def test_too_close_to_plan_backs_away() -> None:
     assert nav.path_W[-1][0] < HERE[0] - 0.2  # away from the wall, westward
 
 
-def test_a_narrow_sensor_sweeps_its_yaw() -> None:
+def test_a_narrow_sensor_sweeps_its_yaw_where_it_has_seen_the_way_ahead() -> None:
     nav = navigator("teraranger-evo-64px")
     nav.set_goal([10.0, 0.0, 2.0])
-    yaws = [nav.update(0.05 * k, HERE, np.zeros(3), 0.0, 0.05).yaw_rad for k in range(60)]
+    yaws = [nav.update(0.05 * k, HERE, np.zeros(3), 0.0, 0.05).yaw_rad for k in range(20)]
+    assert max(abs(y) for y in yaws) < 1e-6  # nothing seen yet: it looks along the path
+    assert nav.map.seen is not None
+    y, z = np.meshgrid(np.linspace(-4.0, 4.0, 81), np.linspace(1.0, 3.0, 21))
+    ends = np.column_stack([np.full(y.size, 3.9), y.ravel(), z.ravel()])
+    nav.map.seen.insert_points(ends, HERE - [1.0, 0.0, 0.0])  # the tube ahead seen free
+    yaws = [nav.update(1.0 + 0.05 * k, HERE, np.zeros(3), 0.0, 0.05).yaw_rad for k in range(60)]
     assert max(yaws) > math.radians(35) and min(yaws) < -math.radians(35)
     wide = navigator()
     wide.set_goal([10.0, 0.0, 2.0])

@@ -18,15 +18,16 @@ START = np.array([0.0, 0.0, 2.0])
 NONE = BoxGeometry(np.zeros((0, 3)), np.zeros((0, 3)), 2.0)  # no obstacle mapped
 
 
-def follower_seeing(half_width_m: float) -> PathFollower:
+def follower_seeing(half_width_m: float, ahead_m: float = 5.0) -> PathFollower:
     """A narrow sensor's follower on a straight 10 m path east, whose map of what was seen
-    holds rays from 3 m behind the start to 5 m ahead of it across ±``half_width_m``."""
+    holds rays from 3 m behind the start to ``ahead_m`` ahead of it across
+    ±``half_width_m``."""
     sensor = DepthSensorConfig(model="teraranger-evo-64px").sensor()
     config = NavigatorConfig(vehicle_radius_m=0.35, clearance_m=0.5)
     live = LiveMap(sensor, config.map_resolution_m, keeps_seen=True)
     assert live.seen is not None
     y, z = np.meshgrid(np.linspace(-half_width_m, half_width_m, 41), np.linspace(1.6, 2.4, 9))
-    ends = np.column_stack([np.full(y.size, 5.0), y.ravel(), z.ravel()])
+    ends = np.column_stack([np.full(y.size, ahead_m), y.ravel(), z.ravel()])
     live.seen.insert_points(ends, START - [3.0, 0.0, 0.0])
     look = VerticalLook(live.seen, START - 20.0, START + 20.0, 1.0, 0.9, math.radians(7.5))
     follower = PathFollower(config, sensor, 1.0, True, live, look)
@@ -46,3 +47,37 @@ def test_a_narrow_sensor_crawls_where_the_sides_of_its_tube_are_unseen() -> None
     crawl = NavigatorConfig().crawl_speed_m_s
     assert top_speed(follower_seeing(0.1)) <= crawl + 1e-9  # only the centre line seen
     assert top_speed(follower_seeing(2.0)) > 2 * crawl  # the whole tube seen free
+
+
+def command_at(follower: PathFollower, yaw_rad: float, ticks: int = 20) -> tuple[float, float]:
+    """The fastest set-point speed over ``ticks`` ticks at the start, the vehicle held at
+    ``yaw_rad``, and the last yaw set point [rad]."""
+    speed, yaw = 0.0, math.nan
+    for tick in range(ticks):
+        command = follower.follow(tick * 0.05, START.copy(), np.zeros(3), yaw_rad, 0.05, NONE, None)
+        speed, yaw = max(speed, float(np.linalg.norm(command.velocity_W))), command.yaw_rad
+    return speed, yaw
+
+
+def test_a_narrow_sensor_turns_to_unseen_path_just_ahead_before_moving_into_it() -> None:
+    # the rays stop 0.2 m past the start (a surface there): the path beyond is unseen
+    speed, yaw = command_at(follower_seeing(2.0, 0.2), math.radians(90.0))  # looking north
+    assert speed == 0.0 and abs(yaw) < math.radians(5.0)  # stops, turns east, to the path
+    speed, _ = command_at(follower_seeing(2.0, 0.2), 0.0)  # looking east along it
+    assert 0.0 < speed <= NavigatorConfig().crawl_speed_m_s + 1e-9  # crawls in
+
+
+def test_on_a_steep_climb_the_sensor_looks_where_the_path_drifts_not_where_it_looked() -> None:
+    sensor = DepthSensorConfig(model="realsense-d435").sensor()
+    config = NavigatorConfig(vehicle_radius_m=0.35, clearance_m=0.5)
+    follower = PathFollower(
+        config, sensor, 2.0, False, LiveMap(sensor, 0.2, keeps_seen=False), None
+    )
+    # up along a wall to the east, drifting 0.7 m toward it over 3.6 m, then over its top
+    follower.set_path(np.array([START, START + [0.7, 0.0, 3.6], START + [5.0, 0.0, 4.0]]))
+    follower._heading = math.pi / 2  # it looked north before
+    command = follower.follow(0.0, START.copy(), np.zeros(3), math.pi / 2, 0.05, NONE, None)
+    assert abs(command.yaw_rad) < math.radians(10.0)  # east: toward the wall it drifts to
+    follower.set_path(np.array([START, START + [0.0, 0.0, 3.0]]))  # straight up: no heading
+    command = follower.follow(0.0, START.copy(), np.zeros(3), 0.0, 0.05, NONE, None)
+    assert abs(command.yaw_rad) < 1e-9  # keeps the one it had

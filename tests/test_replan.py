@@ -102,3 +102,15 @@ def test_a_narrow_sensor_goes_around_a_low_block_not_over_it() -> None:
     assert np.max(wide[:, 2]) > 1.8  # over the block (radius + clearance above its top)
     np.testing.assert_allclose(narrow[:, 2], 1.5, atol=1e-9)  # around it, level
     assert np.min(np.abs(narrow[:, 1] - 2.5)) < 0.1 and np.max(np.abs(narrow[:, 1] - 2.5)) > 1.5
+
+
+def test_a_start_closer_than_the_floor_plans_only_a_way_out_to_where_the_floor_holds() -> None:
+    wall = wall_with_opening(2.4)
+    start = [5.0 - RADIUS_M - 0.15, 1.0, 2.0]  # 0.15 m beyond the radius: below the 0.2 m floor
+    job = plan_snapshot(snapshot(wall, start, [8.5, 3.0, 2.0]))
+    path = job.outcome.result.path_W
+    assert job.outcome.is_success and job.clearance_m == 0.0  # planned with none: a way out
+    assert "below the clearance floor" in (job.outcome.result.reason or "")
+    assert np.linalg.norm(path[-1] - [8.5, 3.0, 2.0]) > 1.0  # it does not go on to the goal
+    gap = BoxGeometry(*wall, reach_m=2.0).signed_distance(sample_path(path, 0.02))
+    assert gap[-1] >= RADIUS_M + 0.2 and np.all(gap[:-1] < RADIUS_M + 0.2 + 0.03)
