@@ -22,14 +22,21 @@ class FlightConfig:
         Set points per second (PX4 needs more than 2; 20 is MAVSDK's own rate).
     goal_tolerance_m : float
         A waypoint is reached within this distance [m].
-    health_timeout_s, takeoff_timeout_s, land_timeout_s : float
+    health_timeout_s, land_timeout_s : float
         Longest waits for the vehicle [s].
+    takeoff_timeout_s : float or None
+        Longest wait for the take-off [s]; None: from the climb
+        (:func:`~outcrop.flight.vehicle.takeoff_timeout_s`).
     timeout_s : float or None
         Longest mission time after take-off [s]; None: 30 s + 3 × (the legs' length +
         the bounds' horizontal diagonal, room to search for a way round) over the
         strategy's cruise speed.
     land_at_end : bool
         Land at the last waypoint (else hover there).
+    on_interrupt : str
+        What an interrupted flight (Ctrl-C, SIGTERM) does once it has braked: ``"land"``
+        where it is (beside rock: at the nearest spot whose column down is clear),
+        ``"rtl"`` (PX4's return to launch) or ``"hold"`` (PX4 holds there).
     settle_speed_m_s, settle_s : float
         The last waypoint is reached once the vehicle, within ``goal_tolerance_m`` of it,
         is slower than ``settle_speed_m_s`` [m/s] (or has been within it for ``settle_s``
@@ -39,13 +46,20 @@ class FlightConfig:
     control_rate_hz: float = 20.0
     goal_tolerance_m: float = 0.5
     health_timeout_s: float = 30.0
-    takeoff_timeout_s: float = 30.0
+    takeoff_timeout_s: float | None = None
     land_timeout_s: float = 60.0
     timeout_s: float | None = None
     land_at_end: bool = True
+    on_interrupt: str = "land"
     settle_speed_m_s: float = 0.1
     settle_s: float = 3.0
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+
+    def __post_init__(self) -> None:
+        if self.on_interrupt not in ("land", "rtl", "hold"):
+            raise ValueError(
+                f"on_interrupt: expected land, rtl or hold, got {self.on_interrupt!r}"
+            )
 
     def mission_time_s(
         self,

@@ -17,10 +17,10 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.flight.vehicle import Clock, Vehicle
+from outcrop.flight.vehicle import Clock, LinkError, Vehicle
 from outcrop.planning.box_geometry import BoxGeometry
 
-__all__ = ["SPEED_M_S", "fly_level_to", "landing_spot"]
+__all__ = ["SPEED_M_S", "end_flight", "fly_level_to", "landing_spot"]
 
 _COLUMN_STEP_M = 0.1  # spacing of the column's samples
 _SEARCH_M, _SEARCH_STEP_M = 3.0, 0.1  # how far, in what steps, a landing spot is sought
@@ -79,20 +79,24 @@ async def fly_level_to(
     clock: Clock,
     spot_W: NDArray[np.float64],
     rate_hz: float,
-    say: Callable[[str], None],
+    say: Callable[[str], None] | None,
     speed_m_s: float = SPEED_M_S,
+    tick: Callable[[float], None] | None = None,
 ) -> None:
     """Stream set points (``rate_hz``) along the straight line from where the vehicle is to
     ``spot_W`` at ``speed_m_s`` until it is there and stopped (or the move's time + 5 s has
-    passed); with ``spot_W`` where the vehicle is, this brakes it to a stop."""
+    passed); with ``spot_W`` where the vehicle is, this brakes it to a stop.  ``tick`` is
+    called with the time before each set point (the link's watchdog is fed there)."""
     state = await vehicle.telemetry()
     start, yaw = np.asarray(state.position_W, dtype=np.float64), state.yaw_enu_rad
     gap = float(np.linalg.norm(spot_W - start))
     unit = (spot_W - start) / max(gap, 1e-9)
-    if gap >= 0.05:
+    if gap >= 0.05 and say is not None:
         say(f"moving {gap:.1f} m clear of the rock to land")
     t0 = clock.now()
     while (now := clock.now()) - t0 < gap / speed_m_s + 5.0:
+        if tick is not None:
+            tick(now)
         s = min(speed_m_s * (now - t0), gap)
         await vehicle.set_position_velocity(
             start + s * unit, unit * (speed_m_s if s < gap else 0.0), yaw
@@ -102,3 +106,32 @@ async def fly_level_to(
         if s >= gap and there and float(np.linalg.norm(state.velocity_W)) < _STOPPED_M_S:
             return
         await clock.sleep_until(now + 1.0 / rate_hz)
+
+
+async def end_flight(
+    vehicle: Vehicle,
+    clock: Clock,
+    how: str,
+    spot_W: NDArray[np.float64] | None,
+    rate_hz: float,
+    say: Callable[[str], None],
+    land_timeout_s: float,
+    tick: Callable[[float], None] | None = None,
+) -> None:
+    """End a flight in the air: first move level to ``spot_W`` and stop there (where the
+    vehicle is: a brake; None: at once), then ``how``: ``"land"`` (waiting for PX4's landed
+    state), ``"rtl"`` (PX4's return to launch) or ``"hold"`` (PX4 holds).  A link failure
+    is said, not raised: the flight is over either way."""
+    if spot_W is not None:
+        moving_say = say if how == "land" else None  # a brake before RTL or hold: quietly
+        await fly_level_to(vehicle, clock, spot_W, rate_hz, moving_say, tick=tick)
+    try:
+        if how == "rtl":
+            await vehicle.return_to_launch()
+        elif how == "hold":
+            await vehicle.hold()
+        else:
+            say("landing")
+            await vehicle.land(land_timeout_s)
+    except LinkError as exc:
+        say(f"{'landing' if how == 'land' else how}: {exc}")

@@ -31,7 +31,7 @@ from outcrop.flight.ned import (
     yaw_enu_rad2ned_deg,
     yaw_ned_deg2enu_rad,
 )
-from outcrop.flight.vehicle import LinkError, VehicleTelemetry
+from outcrop.flight.vehicle import LinkError, TakeoffWatch, VehicleTelemetry
 
 __all__ = ["VehicleLink"]
 
@@ -140,21 +140,23 @@ class VehicleLink(MavsdkSession):
         await self._request("disarm", self._action.disarm())
 
     async def takeoff(self, altitude_m: float, timeout_s: float) -> None:
-        """Take off to ``altitude_m`` above home and wait until that height is reached.
+        """Take off to ``altitude_m`` above home and wait until PX4 says it is done.
 
         Parameters
         ----------
         altitude_m : float
             Take-off height above home, metres (> 0).
         timeout_s : float
-            Longest wait until the height is reached (within
-            ``config.altitude_tolerance_m``) and PX4 reports the take-off done (landed
-            state IN_AIR), seconds.
+            Longest wait until PX4 reports the take-off done (landed state IN_AIR, out of
+            its take-off mode) with the height above home within
+            ``config.altitude_tolerance_m`` of ``altitude_m`` (see
+            :class:`~outcrop.flight.vehicle.TakeoffWatch`), seconds.
 
         Raises
         ------
         LinkError
-            If the take-off is refused (MAVSDK result) or the height is not reached.
+            If the take-off is refused (MAVSDK result), not done in time (``"TIMEOUT"``)
+            or finished off the height (``"TAKEOFF_OFF_HEIGHT"``).
         """
         if not (math.isfinite(altitude_m) and altitude_m > 0):
             raise ValueError(f"altitude_m must be finite and > 0, got {altitude_m}")
@@ -163,13 +165,12 @@ class VehicleLink(MavsdkSession):
         )
         await self._request("takeoff", self._action.takeoff())
 
-        async def reached() -> bool:
-            height_m = (await self._telemetry.position()).relative_altitude_m
-            if not abs(height_m - altitude_m) < self.config.altitude_tolerance_m:
-                return False
-            return bool((await self._telemetry.landed_state()).name == "IN_AIR")
+        watch = TakeoffWatch(altitude_m, self.config.altitude_tolerance_m)
 
-        await self._wait_until(reached, timeout_s, f"take-off to {altitude_m:g} m")
+        async def reached() -> bool:
+            return watch.done(time.monotonic(), await self.telemetry())
+
+        await self._wait_until(reached, timeout_s, f"take-off to {altitude_m:.2f} m")
 
     async def land(self, timeout_s: float) -> None:
         """Land where the vehicle is and wait until PX4 reports ON_GROUND."""
@@ -351,7 +352,20 @@ class VehicleLink(MavsdkSession):
 
     # ------------------------------------------------------------------ telemetry
     async def telemetry(self) -> VehicleTelemetry:
-        """The latest cached vehicle state, converted to world ENU."""
+        """The latest cached vehicle state, converted to world ENU.
+
+        Raises
+        ------
+        LinkError
+            ``result="LINK_LOST"`` once MAVSDK has heard no heartbeat from the autopilot
+            for 3 s (its own timeout): the state would be stale.
+        """
+        if not await self._system.is_connected():
+            raise LinkError(
+                "no heartbeat from the autopilot for 3 s: the link is lost "
+                "(PX4 is left to its own failsafe)",
+                "LINK_LOST",
+            )
         tel = self._telemetry
         pos_vel = await tel.position_velocity_ned()
         attitude = await tel.attitude_euler()

@@ -15,7 +15,7 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from outcrop.flight.vehicle import LinkError
+from outcrop.flight.vehicle import TAKEOFF_TOLERANCE_M, LinkError
 
 __all__ = ["LinkConfig", "MavsdkSession", "quiet_mavsdk_log"]
 
@@ -41,14 +41,15 @@ class LinkConfig:
     poll_period_s : float
         Period at which cached telemetry is re-read while waiting for a state, seconds.
     altitude_tolerance_m : float
-        Take-off counts as reached within this distance of the requested height, metres.
+        Take-off counts as done within this distance of the requested height, metres
+        (PX4's barometer-driven height settles tenths of a metre off).
     mode_change_timeout_s : float
         Longest wait for the flight-mode telemetry to show a requested mode, seconds.
     """
 
     command_timeout_s: float = 10.0
     poll_period_s: float = 0.05
-    altitude_tolerance_m: float = 0.2
+    altitude_tolerance_m: float = TAKEOFF_TOLERANCE_M
     mode_change_timeout_s: float = 3.0
 
     def __post_init__(self) -> None:

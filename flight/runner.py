@@ -28,11 +28,12 @@ from numpy.typing import NDArray
 
 from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
-from outcrop.flight.landing import fly_level_to
+from outcrop.flight.landing import end_flight
 from outcrop.flight.mission import Mission
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
 from outcrop.flight.strategy import Command, PlanEvent, Strategy
 from outcrop.flight.supervisor import Supervisor, Verdict
+from outcrop.flight.takeoff import LOST, refusal, take_off
 from outcrop.flight.vehicle import (
     ClearanceProbe,
     Clock,
@@ -44,7 +45,16 @@ from outcrop.flight.vehicle import (
 )
 from outcrop.planning.box_geometry import BoxGeometry
 
-__all__ = ["fly_mission"]
+__all__ = ["ON_INTERRUPT", "Interrupt", "fly_mission"]
+
+ON_INTERRUPT = {
+    "land": "braked and landed where it was",
+    "rtl": "braked and handed over to PX4's return to launch",
+    "hold": "braked; PX4 holds there",
+}
+"""What an interrupted flight does (``FlightConfig.on_interrupt``), as its reason says."""
+Interrupt = Callable[[], str | None]
+"""Why the flight is to stop now (e.g. ``"interrupted (SIGINT)"``), None while it is not."""
 
 
 Progress = Callable[[str], None]
@@ -67,6 +77,7 @@ async def fly_mission(
     crash_probe: CrashProbe | None = None,
     progress: Progress | None = print_progress,
     tick_hook: Callable[[float], None] | None = None,
+    interrupt: Interrupt | None = None,
 ) -> FlightResult:
     """Fly ``mission``; never raises for what the vehicle does (see FlightResult.status).
 
@@ -79,11 +90,14 @@ async def fly_mission(
         The simulator's crash report (None while flying).
     tick_hook : callable, optional
         Called with the mission time every tick (the link's watchdog is fed there).
+    interrupt : callable, optional
+        Asked every tick: a reason ends the flight as INTERRUPTED, the vehicle braked,
+        then landed, returned or holding (``config.on_interrupt``).
     """
     cfg = config or FlightConfig()
     run = _Run(
         vehicle, clock, depth, navigator, mission, cfg, recorder, clearance_probe, crash_probe,
-        progress, tick_hook,
+        progress, tick_hook, interrupt,
     )  # fmt: skip
     return await run.fly()
 
@@ -102,11 +116,12 @@ class _Run:
         crash_probe: CrashProbe | None,
         progress: Progress | None,
         tick_hook: Callable[[float], None] | None,
+        interrupt: Interrupt | None,
     ) -> None:
         self.vehicle, self.clock, self.depth, self.nav = vehicle, clock, depth, navigator
         self.mission, self.cfg, self.recorder = mission, cfg, recorder
         self.clearance_probe, self.crash_probe = clearance_probe, crash_probe
-        self.progress, self.tick_hook = progress, tick_hook
+        self.progress, self.tick_hook, self.interrupt = progress, tick_hook, interrupt
         self.supervisor = Supervisor(navigator.bounds_min_W, navigator.bounds_max_W, cfg.supervisor)
         self.result = FlightResult("TIMEOUT", None)
         self.last_frame_s = -math.inf
@@ -126,7 +141,7 @@ class _Run:
         try:
             state = await self._take_off()
         except LinkError as exc:
-            status = "LINK_LOST" if exc.result == "NO_AUTOPILOT" else "REFUSED"
+            status = "LINK_LOST" if exc.result in LOST else "REFUSED"
             r.status, r.reason = status, str(exc)
             return r
         if state is None:
@@ -166,42 +181,25 @@ class _Run:
         self.home_W = np.asarray(state.position_W, dtype=np.float64).copy()
         self.legs = self.mission.legs(self.home_W)
         self.result.legs_W = self.legs
-        refusal = self._refusal(self.legs)
-        if refusal is not None:
-            self.result.status, self.result.reason = "REFUSED", refusal
+        nav = self.nav
+        need = nav.config.clearance_m if nav.floor_m is None else nav.floor_m
+        why_not = refusal(
+            self.legs, nav.bounds_min_W, nav.bounds_max_W, nav.config.vehicle_radius_m, need,
+            self.clearance_probe,
+        )  # fmt: skip
+        if why_not is not None:
+            self.result.status, self.result.reason = "REFUSED", why_not
+            return None
+        why = self.interrupt() if self.interrupt is not None else None
+        if why is not None:  # before take-off: nothing to land
+            self.result.status, self.result.reason = "INTERRUPTED", f"{why} before take-off"
             return None
         altitude = float(self.legs[0, 2] - self.home_W[2])
         self._say(f"arming; taking off to {altitude:.1f} m")
-        await v.arm()
-        await v.takeoff(altitude, cfg.takeoff_timeout_s)
+        await take_off(v, altitude, cfg.takeoff_timeout_s, cfg.land_timeout_s)
         state = await v.telemetry()
         await v.start_offboard(state.position_W, state.yaw_enu_rad)
         return state
-
-    def _refusal(self, legs: NDArray[np.float64]) -> str | None:
-        """Why the mission cannot start: a waypoint outside the bounds, or (in a known world)
-        closer to an obstacle than the clearance floor allows."""
-        lo, hi = self.nav.bounds_min_W, self.nav.bounds_max_W
-        radius = self.nav.config.vehicle_radius_m
-        need = self.nav.floor_m
-        need = self.nav.config.clearance_m if need is None else need
-        for i, p in enumerate(legs):
-            if np.any(p < lo) or np.any(p > hi):
-                return (
-                    f"waypoint {i} {p.tolist()} is outside the bounds {lo.tolist()}..{hi.tolist()}"
-                )
-            d = math.inf if self.clearance_probe is None else self.clearance_probe(p)
-            if d < need:
-                where = (
-                    "inside an obstacle"
-                    if d < -radius
-                    else f"{d + radius:.2f} m from an obstacle surface"
-                )
-                return (
-                    f"waypoint {i} {p.tolist()} is {where}; the vehicle needs radius "
-                    f"{radius:g} m + clearance {need:g} m"
-                )
-        return None
 
     async def _cruise(self, state: VehicleTelemetry) -> None:
         r, cfg, nav, clock = self.result, self.cfg, self.nav, self.clock
@@ -237,7 +235,7 @@ class _Run:
             r.track_clearance_m.append(nav.path_clearance_m)
             if verdict in (Verdict.LAND, Verdict.RTL):
                 r.status, r.reason, r.time_s = "FAILSAFE", self.supervisor.cause, now - t_start
-                await self._end(verdict)
+                await self._finish(clock, "rtl" if verdict == Verdict.RTL else "land", None)
                 return
             await self.vehicle.set_position_velocity(
                 command.position_W, command.velocity_W, command.yaw_rad
@@ -288,6 +286,14 @@ class _Run:
                 self._say(f"{now - t_start:6.1f} s  UNREACHABLE: {unreachable}")
                 self._event(now, "UNREACHABLE", unreachable)
                 await self._land_clear(clock, position)
+                return
+            why = self.interrupt() if self.interrupt is not None else None
+            if why is not None:
+                r.status, r.time_s = "INTERRUPTED", now - t_start
+                r.reason = f"{why}: {ON_INTERRUPT[cfg.on_interrupt]}"
+                self._say(f"{now - t_start:6.1f} s  INTERRUPTED: {r.reason}")
+                self._event(now, "INTERRUPTED", r.reason)
+                await self._finish(clock, cfg.on_interrupt, position)
                 return
             if now >= deadline:
                 r.status, r.time_s = "TIMEOUT", now - t_start
@@ -374,20 +380,21 @@ class _Run:
         """Stop, move level to the nearest spot whose column down is clear of the mapped
         rock (where the vehicle is, when its own column is), and land there: a flight that
         ends beside rock, or still moving, does not drift onto it on the way down."""
-        spot = self.nav.landing_spot(position_W)
-        spot = position_W if spot is None else spot
-        await fly_level_to(self.vehicle, clock, spot, self.cfg.control_rate_hz, self._say)
-        await self._end(Verdict.LAND)
+        await self._finish(clock, "land", position_W)
 
-    async def _end(self, verdict: Verdict) -> None:
-        try:
-            if verdict == Verdict.RTL:
-                await self.vehicle.return_to_launch()
-            else:
-                self._say("landing")
-                await self.vehicle.land(self.cfg.land_timeout_s)
-        except LinkError as exc:
-            self._say(f"landing: {exc}")
+    async def _finish(self, clock: Clock, how: str, position_W: NDArray[np.float64] | None) -> None:
+        """End the flight ``how`` (``outcrop.flight.landing.end_flight``): landing at the
+        landing spot near ``position_W``, braking there before RTL or hold; at once with
+        None."""
+        spot = position_W
+        if how == "land" and position_W is not None:
+            found = self.nav.landing_spot(position_W)
+            spot = position_W if found is None else found
+        cfg = self.cfg
+        await end_flight(
+            self.vehicle, clock, how, spot, cfg.control_rate_hz, self._say, cfg.land_timeout_s,
+            self.tick_hook,
+        )  # fmt: skip
 
     def _measure_clearance(self) -> None:
         """The track's clearance, every tick: the smallest, and the time below the wanted."""

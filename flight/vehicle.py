@@ -22,15 +22,25 @@ from numpy.typing import ArrayLike, NDArray
 from outcrop.perception.frame import DepthFrame
 
 __all__ = [
+    "TAKEOFF_TOLERANCE_M",
     "ClearanceProbe",
     "Clock",
     "CrashProbe",
     "DepthSource",
     "LinkError",
+    "TakeoffWatch",
     "Vehicle",
     "VehicleTelemetry",
     "WallClock",
+    "takeoff_timeout_s",
 ]
+
+TAKEOFF_TOLERANCE_M = 0.5
+"""A take-off is done within this of the height asked for [m]: PX4 settles where its
+barometer-driven height estimate says, tenths of a metre off."""
+TAKEOFF_CLIMB_M_S = 1.5  # PX4's default take-off climb rate (MPC_TKO_SPEED)
+_TAKEOFF_SETTLE_S = 2.0  # finished off the height for this long: the take-off failed
+_SETTLED_M_S = 0.2  # climbing or sinking slower than this: settled
 
 
 class LinkError(RuntimeError):
@@ -95,6 +105,51 @@ class VehicleTelemetry:
     relative_altitude_m: float
 
 
+def takeoff_timeout_s(altitude_m: float) -> float:
+    """The longest a take-off to ``altitude_m`` above home may take [s]: 10 s to arm, spin
+    up and settle, plus three times the climb at PX4's default take-off rate."""
+    return 10.0 + 3.0 * max(altitude_m, 0.0) / TAKEOFF_CLIMB_M_S
+
+
+class TakeoffWatch:
+    """When a take-off to ``altitude_m`` above home is done: when PX4 says so (landed state
+    IN_AIR, its take-off mode finished: holding), with the height above home within
+    ``tolerance_m`` of the one asked for.
+
+    :meth:`done` raises LinkError (``"TAKEOFF_OFF_HEIGHT"``) when PX4 has been seen taking
+    off, has left its take-off mode, and the vehicle has stayed still (no climb or sink) off
+    the height for 2 s.  (The flight-mode telemetry lags: the vehicle may be in the air and
+    climbing before it shows TAKEOFF.)
+    """
+
+    def __init__(self, altitude_m: float, tolerance_m: float = TAKEOFF_TOLERANCE_M) -> None:
+        self.altitude_m, self.tolerance_m = altitude_m, tolerance_m
+        self._took_off = False
+        self._off_since_s: float | None = None
+
+    def done(self, now_s: float, state: VehicleTelemetry) -> bool:
+        if state.flight_mode == "TAKEOFF":
+            self._took_off = True
+        if state.landed_state != "IN_AIR" or state.flight_mode == "TAKEOFF":
+            self._off_since_s = None
+            return False  # still on the ground or taking off
+        height = state.relative_altitude_m
+        if abs(height - self.altitude_m) <= self.tolerance_m:
+            return True
+        if not self._took_off or abs(float(state.velocity_W[2])) > _SETTLED_M_S:
+            self._off_since_s = None
+            return False  # its take-off not seen yet, or still climbing
+        if self._off_since_s is None:
+            self._off_since_s = now_s
+        elif now_s - self._off_since_s >= _TAKEOFF_SETTLE_S:
+            raise LinkError(
+                f"PX4 finished its take-off at {height:.2f} m above home, outside "
+                f"{self.tolerance_m:g} m of the {self.altitude_m:.2f} m asked for",
+                "TAKEOFF_OFF_HEIGHT",
+            )
+        return False
+
+
 class Vehicle(Protocol):
     """What the runner asks of a vehicle (world ENU, see
     :class:`outcrop.flight.link.VehicleLink`)."""
@@ -108,6 +163,7 @@ class Vehicle(Protocol):
     ) -> None: ...
     async def land(self, timeout_s: float) -> None: ...
     async def return_to_launch(self) -> None: ...
+    async def hold(self) -> None: ...
     async def telemetry(self) -> VehicleTelemetry: ...
 
 

@@ -133,7 +133,7 @@ def test_a_wide_sensor_does_not_dive_blind_onto_a_sill() -> None:
 
 
 def test_the_bench_compares_the_clearance_flown_with_the_clearance_planned() -> None:
-    from outcrop.flight.bench.flights import flown_to_planned
+    from outcrop.flight.bench.flight_figures import flown_to_planned
 
     nan = float("nan")
     # ticks: no path yet, a path planned with 0.5 (flown 0.45), one with 0.2 (flown 0.1),
@@ -144,7 +144,7 @@ def test_the_bench_compares_the_clearance_flown_with_the_clearance_planned() -> 
 
 
 def test_the_bench_lowers_the_clearance_to_fit_a_stand_off_goal() -> None:
-    from outcrop.flight.bench.flights import bench_clearance_m
+    from outcrop.flight.bench.flight_figures import bench_clearance_m
 
     wall = wall_scene(None)
     close = wall_scene(None, goal=(6.0 - 0.25 - 0.75, -1.0, 2.0))

@@ -13,6 +13,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -157,6 +159,74 @@ def test_killed_mission_process_hands_over_to_px4_failsafe(tmp_path: Path, hop_s
         assert event.time_s - sim.last_offboard_setpoint_s <= 1.0 + 0.05
         assert sim.crash is None
     assert (out / INCOMPLETE_MARKER).exists()  # a killed recording says so
+
+
+@contextmanager
+def flying_in_offboard(
+    scene: Path, out: Path, *extra: str
+) -> Iterator[tuple[SimVehicle, subprocess.Popen[str]]]:
+    """``outcrop fly --connect`` on a simulated vehicle, once the mission is in OFFBOARD."""
+    port = free_udp_port()
+    with SimVehicle(SimVehicleConfig(gcs_port=port, vehicle_radius_m=0.3)) as sim:
+        sim.start(time_scale=1.0)
+        cmd = ["fly", "--connect", f"udpin://127.0.0.1:{port}", "--synthetic-depth"]
+        proc = subprocess.Popen(
+            [OUTCROP, *cmd, str(scene), "--out", str(out), *extra],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+        )  # fmt: skip
+        try:
+            deadline = time.monotonic() + 60.0
+            while sim.mode != Px4Mode.OFFBOARD and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert sim.mode == Px4Mode.OFFBOARD, "the mission never reached offboard"
+            yield sim, proc
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+
+
+def test_an_autopilot_gone_silent_ends_the_flight_as_link_lost(
+    tmp_path: Path, hop_scene: Path
+) -> None:
+    out = tmp_path / "rec"
+    with flying_in_offboard(hop_scene, out) as (sim, proc):
+        time.sleep(1.0)
+        sim.stop()  # no more heartbeats (nor anything else) from the autopilot
+        stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and json.loads(stdout)["status"] == "LINK_LOST"
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("outcrop fly: LINK_LOST: no heartbeat from the autopilot for 3 s")
+    assert "Traceback" not in stderr
+    rows = np.loadtxt(out / "telemetry.csv", delimiter=",", skiprows=1, usecols=(0, 1, 2, 3))
+    moving = np.flatnonzero(np.any(rows[:, 1:] != rows[-1, 1:], axis=1))
+    stale_s = rows[-1, 0] - rows[moving[-1] + 1, 0]  # ticks on the frozen last state
+    assert 2.0 < stale_s < 3.0 + 0.5  # MAVSDK's 3 s without a heartbeat, then it ends
+    assert not (out / INCOMPLETE_MARKER).exists()  # closed, not cut off
+    assert len(list(DepthDataset.open(out))) > 0
+
+
+@pytest.mark.parametrize(
+    ("how", "mode"), [("land", Px4Mode.AUTO_LAND), ("hold", Px4Mode.AUTO_LOITER)]
+)
+def test_ctrl_c_brakes_then_lands_or_holds_and_keeps_the_recording(
+    tmp_path: Path, hop_scene: Path, how: str, mode: Px4Mode
+) -> None:
+    out = tmp_path / "rec"
+    with flying_in_offboard(hop_scene, out, "--on-interrupt", how) as (sim, proc):
+        time.sleep(2.0)
+        assert float(np.linalg.norm(sim.snapshot().velocity_W)) > 0.3  # on its way
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+        assert sim.mode == mode and sim.crash is None and not sim.failsafes
+        assert (how == "land") == (sim.snapshot().landed_state.name == "ON_GROUND")
+    summary = json.loads(stdout)
+    assert proc.returncode == 1 and summary["status"] == "INTERRUPTED"
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("outcrop fly: INTERRUPTED: interrupted (SIGINT): braked")
+    assert "Traceback" not in stderr
+    assert not (out / INCOMPLETE_MARKER).exists() and (out / "flight.json").exists()
+    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    assert any(e.get("kind") == "INTERRUPTED" for e in events)
 
 
 def test_stalled_control_loop_is_cut_by_the_watchdog() -> None:

@@ -26,6 +26,7 @@ clearance lowered to fit the goal, :func:`bench_clearance_m`).  Per flight:
 
 Writes ``flight.json`` (every flight) and prints a table with the targets.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -38,14 +39,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from outcrop.flight.bench.flight_figures import KEPT_FRACTION, bench_flight_setup, flight_figures
 from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
-from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
-from outcrop.flight.mission import Mission
-from outcrop.flight.navigator import Navigator
-from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.sim.dynamics import DynamicsConfig
 from outcrop.planning.scenarios import generate
-from outcrop.planning.scene import Scene, scene_from_dict
+from outcrop.planning.scene import scene_from_dict
 
 __all__ = ["FLIGHT_FAMILIES", "FLIGHT_SENSORS", "fly_bench_scene", "run_flight_bench"]
 
@@ -55,99 +53,34 @@ FLIGHT_FAMILIES = (
 )  # fmt: skip
 FLIGHT_SENSORS = ("realsense-d435", "teraranger-evo-64px")
 TARGET_SUCCESS = {"realsense-d435": 0.98, "teraranger-evo-64px": 0.90}
-CLEARANCE_M = 0.5
-FLOOR_M = NavigatorConfig().min_clearance_m
-KEPT_FRACTION = 0.8  # a flight keeps >= this share of the clearance each path was planned with
-GOAL_ERROR_M = 0.3  # and stops this close to the goal
 TICK_P99_MS, TICK_MAX_MS = 60.0, 100.0  # the control tick's own work, wall clock
-CRUISE_M_S = 2.0
 GUST_M_S2 = 0.2
 
 
 def fly_bench_scene(family: str, seed: int, sensor: str) -> dict:
     """One closed-loop flight of the bench; its figures as a JSON-ready dict."""
     scene = scene_from_dict(generate(family, seed), name=f"{family}-{seed:03d}")
-    depth = SceneDepthSensor(scene, DepthSensorConfig(model=sensor, seed=seed))
-    nav_cfg = NavigatorConfig(
-        cruise_speed_m_s=CRUISE_M_S,
-        vehicle_radius_m=scene.vehicle_radius_m,
-        clearance_m=bench_clearance_m(scene),
-    )
-    navigator = Navigator(scene.bounds_min_W, scene.bounds_max_W, depth.model, nav_cfg)
-    mission = Mission.to_goal(scene.goal_W, CRUISE_M_S)
+    depth, navigator, mission = bench_flight_setup(scene, sensor, seed)
     dynamics = DynamicsConfig(gust_std_m_s2=GUST_M_S2, seed=seed)
     t0 = time.perf_counter()
     result, sim = asyncio.run(
         fly_scene_lockstep(scene, depth, navigator, mission, dynamics=dynamics)
     )
     wall_s = time.perf_counter() - t0
-    cruise_start = result.track_W[0] if result.track_W else scene.start_W
-    straight = float(np.linalg.norm(scene.goal_W - cruise_start))
-    clearance = result.min_clearance_m
-    kept = flown_to_planned(result.track_true_clearance_m, result.track_clearance_m)
-    success = (
-        result.status == "REACHED"
-        and sim.crash is None
-        and clearance is not None
-        and kept >= KEPT_FRACTION
-        and (result.goal_error_m or 0.0) <= GOAL_ERROR_M
-    )
-    lat = np.asarray(result.latencies_s) * 1e3
-    tick = np.asarray(result.tick_ms)
-    return {
-        "family": family,
-        "seed": seed,
-        "sensor": sensor,
-        "status": result.status,
-        "reason": result.reason,
-        "success": bool(success),
-        "crashed": sim.crash is not None,
-        "time_s": round(result.time_s, 2),
-        "cruise_m_s": navigator.cruise_speed_m_s,
-        "time_ratio": round(result.time_s / (straight / navigator.cruise_speed_m_s), 3),
-        "min_clearance_m": None if clearance is None else round(clearance, 3),
-        "clearance_m": nav_cfg.clearance_m,
-        "flown_to_planned": round(kept, 3),
-        "time_below_clearance_s": round(result.time_below_clearance_s, 2),
-        "low_clearance_legs": result.low_clearance_legs,
-        "goal_error_m": None if result.goal_error_m is None else round(result.goal_error_m, 3),
-        "replans": result.replans,
-        "fallbacks": result.fallbacks,
-        "abandoned": result.abandoned_plans,
-        "tick_p99_ms": round(float(np.percentile(tick, 99)), 2) if len(tick) else None,
-        "tick_max_ms": round(float(tick.max()), 2) if len(tick) else None,
-        "nods": navigator.n_nods,
-        "backoffs": navigator.n_backoffs,
-        "failsafes": len(result.failsafes),
-        "latency_ms": [round(float(v), 2) for v in lat],
-        "plan_ms": [round(float(v), 2) for v in result.plan_ms],
-        "wall_s": round(wall_s, 2),
-    }
-
-
-def bench_clearance_m(scene: Scene) -> float:
-    """The clearance a bench flight wants: ``CLEARANCE_M``, lowered to fit a goal at a
-    photo stand-off (as a user would: 5 cm less than the goal has beyond the vehicle
-    radius), never below the navigator's 0.2 m floor."""
-    room = scene.geometry.nearest_distance(scene.goal_W) - scene.vehicle_radius_m - 0.05
-    return float(np.clip(room, FLOOR_M, CLEARANCE_M))
-
-
-def flown_to_planned(flown_m: Sequence[float], planned_m: Sequence[float]) -> float:
-    """The smallest ratio, over the ticks, of the clearance flown (the world's) to the
-    clearance of the path being flown (what it was planned with); 1 with no such tick.
-    Ticks with no path, or backing away (planned with none), do not count."""
-    flown, planned = np.asarray(flown_m, dtype=float), np.asarray(planned_m, dtype=float)
-    n = min(len(flown), len(planned))
-    flown, planned = flown[:n], planned[:n]
-    use = np.isfinite(planned) & (planned > 0.0)
-    return float(np.min(flown[use] / planned[use], initial=1.0)) if np.any(use) else 1.0
+    crashed = sim.crash is not None
+    return flight_figures(family, seed, sensor, scene, navigator, result, crashed, wall_s)
 
 
 def run_flight_bench(
-    seeds: int, out_dir: Path, families: Sequence[str] | None, sensors: Sequence[str] | None
+    seeds: int,
+    out_dir: Path,
+    families: Sequence[str] | None,
+    sensors: Sequence[str] | None,
+    px4: Path | None = None,
 ) -> int:
-    """Run the bench; returns 0 when it completed (whatever the figures)."""
+    """Run the bench (with ``px4``, a PX4 SITL build folder: each flight also on PX4 SITL,
+    ``outcrop.flight.bench.px4_flights``); returns 0 when it completed (whatever the
+    figures)."""
     fams = tuple(families) if families else FLIGHT_FAMILIES
     sens = tuple(sensors) if sensors else FLIGHT_SENSORS
     for name, values, known in (
@@ -159,8 +92,15 @@ def run_flight_bench(
             raise ValueError(f"unknown {name} {bad[0]!r}; known: {', '.join(known)}")
     if seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {seeds}")
+    if px4 is not None:
+        from outcrop.flight.px4_sitl import check_build
+
+        why = check_build(px4)
+        if why is not None:
+            raise ValueError(f"--px4 {why}")
     out_dir.mkdir(parents=True, exist_ok=True)
-    runs = []
+    runs: list[dict] = []
+    px4_runs: list[dict] = []
     bar = tqdm(
         total=len(fams) * len(sens) * seeds, desc="bench flight", unit="flight", file=sys.stderr
     )
@@ -169,11 +109,24 @@ def run_flight_bench(
             for seed in range(seeds):
                 bar.set_postfix_str(f"{sensor} {family} {seed}")
                 runs.append(fly_bench_scene(family, seed, sensor))
-                bar.update()
                 (out_dir / "flight.json").write_text(json.dumps(runs) + "\n")
+                if px4 is not None:
+                    from outcrop.flight.bench.px4_flights import fly_px4_bench_scene
+
+                    px4_runs.append(fly_px4_bench_scene(family, seed, sensor, px4))
+                    (out_dir / "flight_px4.json").write_text(json.dumps(px4_runs) + "\n")
+                bar.update()
     bar.close()
     print(format_table(runs))
     print(f"wrote {out_dir / 'flight.json'}")
+    if px4 is not None:
+        from outcrop.flight.bench.px4_flights import side_by_side
+
+        print("\nPX4 SITL (SIH quadrotor, real time):")
+        print(format_table(px4_runs))
+        print("\nthe embedded simulator (sim) against PX4 SITL (px4):")
+        print(side_by_side(runs, px4_runs))
+        print(f"wrote {out_dir / 'flight_px4.json'}")
     return 0
 
 

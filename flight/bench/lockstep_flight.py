@@ -14,7 +14,7 @@ from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.mission import Mission
 from outcrop.flight.recording import FlightRecorder
-from outcrop.flight.runner import Progress, fly_mission
+from outcrop.flight.runner import Interrupt, Progress, fly_mission
 from outcrop.flight.sim.lockstep import (
     LockstepVehicle,
     scene_clearance,
@@ -38,6 +38,7 @@ async def fly_scene_lockstep(
     *,
     recorder: FlightRecorder | None = None,
     progress: Progress | None = None,
+    interrupt: Interrupt | None = None,
     **sim_kw: Any,
 ) -> tuple[FlightResult, SimVehicle]:
     """Fly ``mission`` in ``scene`` with the simulator stepped in simulated time.
@@ -50,6 +51,6 @@ async def fly_scene_lockstep(
     result = await fly_mission(
         vehicle, vehicle, depth, navigator, mission, config, recorder=recorder,
         clearance_probe=scene_clearance(scene), crash_probe=sim_crash_probe(sim),
-        progress=progress,
+        progress=progress, interrupt=interrupt,
     )  # fmt: skip
     return result, sim

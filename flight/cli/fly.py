@@ -24,6 +24,7 @@ import asyncio
 import datetime
 import json
 import math
+import signal
 import socket
 import sys
 from dataclasses import dataclass
@@ -37,22 +38,21 @@ from outcrop.flight.cli.options import parse_point, write_json
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
 from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
-from outcrop.flight.link import VehicleLink
+from outcrop.flight.link_flight import fly_over_link
 from outcrop.flight.mavsdk_session import quiet_mavsdk_log
 from outcrop.flight.mission import Mission, MissionError, load_mission
 from outcrop.flight.navigator import Navigator
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.recording import FlightRecorder
-from outcrop.flight.runner import fly_mission, print_progress
+from outcrop.flight.runner import print_progress
 from outcrop.flight.strategy import Strategy
-from outcrop.flight.vehicle import ClearanceProbe, Clock, CrashProbe, LinkError, WallClock
+from outcrop.flight.vehicle import Clock, WallClock
 from outcrop.planning.obstacles import SceneError
 from outcrop.planning.scene import Scene, load_scene
 
 __all__ = ["run_fly"]
 
 BUNDLED_SCENE = Path(__file__).resolve().parents[2] / "datasets" / "scenes" / "outcrop_face.json"
-WATCHDOG_S = 0.5
 
 
 @dataclass
@@ -139,9 +139,8 @@ def _prepare(args: argparse.Namespace) -> _Setup:
     out_dir = Path(args.out) if args.out else Path("out") / f"flight-{stamp}"
     if out_dir.exists() and any(out_dir.iterdir()):
         raise MissionError(f"--out {out_dir}: exists and is not empty; refusing to overwrite")
-    return _Setup(
-        scene, mission, sensor, navigator, out_dir, FlightConfig(timeout_s=args.timeout_s)
-    )
+    config = FlightConfig(timeout_s=args.timeout_s, on_interrupt=args.on_interrupt)
+    return _Setup(scene, mission, sensor, navigator, out_dir, config)
 
 
 def _clearances(args: argparse.Namespace, mission: Mission) -> tuple[float, float]:
@@ -186,7 +185,40 @@ def _navigator(
     return Navigator(scene.bounds_min_W, scene.bounds_max_W, sensor.model, config)
 
 
+class _Interrupted:
+    """Ctrl-C and SIGTERM, caught while the flight runs: the runner brakes and ends the
+    flight its way (a second one stops the program at once, as usual)."""
+
+    def __init__(self) -> None:
+        self.why: str | None = None
+        self._previous = {sig: signal.signal(sig, self._caught) for sig in _SIGNALS}
+
+    def _caught(self, signum: int, _frame: object) -> None:
+        self.why = f"interrupted ({signal.Signals(signum).name})"
+        self.close()
+
+    def __call__(self) -> str | None:
+        return self.why
+
+    def close(self) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
 async def _fly(args: argparse.Namespace, s: _Setup, recorder: FlightRecorder) -> FlightResult:
+    interrupt = _Interrupted()
+    try:
+        return await _fly_with(args, s, recorder, interrupt)
+    finally:
+        interrupt.close()
+
+
+async def _fly_with(
+    args: argparse.Namespace, s: _Setup, recorder: FlightRecorder, interrupt: _Interrupted
+) -> FlightResult:
     from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
     from outcrop.flight.sim.dynamics import DynamicsConfig
     from outcrop.flight.sim.lockstep import scene_clearance, sim_config_for, sim_crash_probe
@@ -194,6 +226,14 @@ async def _fly(args: argparse.Namespace, s: _Setup, recorder: FlightRecorder) ->
 
     scene = s.scene
     dynamics = DynamicsConfig(gust_std_m_s2=args.gust_m_s2, seed=args.seed)
+
+    async def over_link(url: str, clock: Clock, sim: SimVehicle | None) -> FlightResult:
+        return await fly_over_link(
+            url, args.connect_timeout_s, clock, s.sensor, s.navigator, s.mission, s.config,
+            recorder=recorder, clearance_probe=scene_clearance(scene),
+            crash_probe=None if sim is None else sim_crash_probe(sim), interrupt=interrupt,
+        )  # fmt: skip
+
     if args.lockstep:
         result, _ = await fly_scene_lockstep(
             scene,
@@ -203,69 +243,17 @@ async def _fly(args: argparse.Namespace, s: _Setup, recorder: FlightRecorder) ->
             s.config,
             recorder=recorder,
             progress=print_progress,
+            interrupt=interrupt,
             dynamics=dynamics,
         )
         return result
     if args.connect:
-        return await _fly_link(
-            args.connect,
-            args.connect_timeout_s,
-            s,
-            recorder,
-            scene_clearance(scene),
-            None,
-            WallClock(),
-        )
+        return await over_link(args.connect, WallClock(), None)
     config = sim_config_for(scene, True, _free_udp_port(), dynamics=dynamics)
     with SimVehicle(config, signed_distance=scene.geometry.signed_distance) as sim:
         sim.start(args.time_scale)
-        return await _fly_link(
-            f"udpin://127.0.0.1:{config.gcs_port}",
-            args.connect_timeout_s,
-            s,
-            recorder,
-            scene_clearance(scene),
-            sim_crash_probe(sim),
-            _SimClock(sim, args.time_scale),
-        )
-
-
-async def _fly_link(
-    url: str,
-    connect_timeout_s: float,
-    s: _Setup,
-    recorder: FlightRecorder,
-    probe: ClearanceProbe,
-    crash: CrashProbe | None,
-    clock: Clock,
-) -> FlightResult:
-    """Connect MAVSDK to ``url`` and fly; LINK_LOST when nobody answers."""
-    try:
-        link = await VehicleLink.connect(url, connect_timeout_s)
-    except LinkError as exc:
-        return FlightResult("LINK_LOST", str(exc))
-
-    def tick(_now_s: float) -> None:  # the watchdog runs from the first offboard tick on
-        if link.watchdog_running:
-            link.feed()
-        else:
-            link.start_watchdog(WATCHDOG_S)
-
-    try:
-        return await fly_mission(
-            link,
-            clock,
-            s.sensor,
-            s.navigator,
-            s.mission,
-            s.config,
-            recorder=recorder,
-            clearance_probe=probe,
-            crash_probe=crash,
-            tick_hook=tick,
-        )
-    finally:
-        await link.close()
+        url = f"udpin://127.0.0.1:{config.gcs_port}"
+        return await over_link(url, _SimClock(sim, args.time_scale), sim)
 
 
 class _SimClock:

@@ -108,6 +108,13 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="longest wait for the vehicle to answer",
     )
     fly.add_argument(
+        "--on-interrupt",
+        choices=("land", "rtl", "hold"),
+        default="land",
+        help="on Ctrl-C or SIGTERM: brake, then land where it is (default), return to "
+        "launch, or hold",
+    )
+    fly.add_argument(
         "--timeout-s",
         type=float,
         default=None,

@@ -139,6 +139,12 @@ def build_parser() -> argparse.ArgumentParser:
     bf.add_argument("--out", default="out/bench", metavar="DIR", help="output folder")
     bf.add_argument("--families", nargs="+", metavar="F", help="only these families")
     bf.add_argument("--sensors", nargs="+", metavar="S", help="only these sensor models")
+    bf.add_argument(
+        "--px4",
+        metavar="BUILD_DIR",
+        help="also fly every flight on PX4 SITL (a fresh SIH quadrotor each, real time) from "
+        "this build folder (holding bin/px4 and etc/); the two side by side",
+    )
     bm = bench_sub.add_parser(
         "mapping",
         help="OctoMap fusion speed and accuracy per sensor model",
@@ -177,7 +183,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.bench == "flight":
             from outcrop.flight.bench.flights import run_flight_bench
 
-            return run_flight_bench(args.seeds, Path(args.out), args.families, args.sensors)
+            px4 = Path(args.px4) if args.px4 else None
+            return run_flight_bench(args.seeds, Path(args.out), args.families, args.sensors, px4)
         if args.bench == "mapping":
             from outcrop.flight.bench.mapping import run_mapping_bench
 

@@ -26,7 +26,13 @@ from pymavlink.dialects.v20 import common as mavlink
 from outcrop.flight.ned import enu2ned, yaw_enu_rad2ned_deg
 from outcrop.flight.sim.state import LandedState, Px4Mode, SimVehicleConfig
 from outcrop.flight.sim.vehicle import SimVehicle
-from outcrop.flight.vehicle import ClearanceProbe, CrashProbe, LinkError, VehicleTelemetry
+from outcrop.flight.vehicle import (
+    ClearanceProbe,
+    CrashProbe,
+    LinkError,
+    TakeoffWatch,
+    VehicleTelemetry,
+)
 from outcrop.planning.scene import Scene
 
 __all__ = ["LockstepVehicle", "scene_clearance", "sim_config_for", "sim_crash_probe"]
@@ -132,11 +138,11 @@ class LockstepVehicle:
         nan = math.nan
         self._command("takeoff", mavlink.MAV_CMD_NAV_TAKEOFF, nan, 0, 0, nan, nan, nan, amsl)
 
-        def reached() -> bool:
-            s = self.sim.snapshot()
-            return bool(abs(s.position_W[2] - altitude_m) < 0.2 and s.mode != Px4Mode.AUTO_TAKEOFF)
+        watch = TakeoffWatch(altitude_m)
+        await self._wait(f"take-off to {altitude_m:.2f} m", timeout_s, lambda: self._done(watch))
 
-        await self._wait(f"take-off to {altitude_m:g} m", timeout_s, reached)
+    def _done(self, watch: TakeoffWatch) -> bool:
+        return watch.done(self.sim.time_s, self._telemetry())
 
     async def land(self, timeout_s: float) -> None:
         self._command("land", mavlink.MAV_CMD_NAV_LAND)
@@ -183,6 +189,9 @@ class LockstepVehicle:
 
     # ------------------------------------------------------------------ telemetry
     async def telemetry(self) -> VehicleTelemetry:
+        return self._telemetry()
+
+    def _telemetry(self) -> VehicleTelemetry:
         s = self.sim.snapshot()
         return VehicleTelemetry(
             position_W=s.position_W,
