@@ -149,14 +149,13 @@ class VehicleLink(MavsdkSession):
         timeout_s : float
             Longest wait until PX4 reports the take-off done (landed state IN_AIR, out of
             its take-off mode) with the height above home within
-            ``config.altitude_tolerance_m`` of ``altitude_m`` (see
-            :class:`~outcrop.flight.vehicle.TakeoffWatch`), seconds.
+            ``config.altitude_tolerance_m`` of ``altitude_m``, or holding still where PX4
+            ended it (see :class:`~outcrop.flight.vehicle.TakeoffWatch`), seconds.
 
         Raises
         ------
         LinkError
-            If the take-off is refused (MAVSDK result), not done in time (``"TIMEOUT"``)
-            or finished off the height (``"TAKEOFF_OFF_HEIGHT"``).
+            If the take-off is refused (MAVSDK result) or not done in time (``"TIMEOUT"``).
         """
         if not (math.isfinite(altitude_m) and altitude_m > 0):
             raise ValueError(f"altitude_m must be finite and > 0, got {altitude_m}")

@@ -196,7 +196,9 @@ class _Run:
             return None
         altitude = float(self.legs[0, 2] - self.home_W[2])
         self._say(f"arming; taking off to {altitude:.1f} m")
-        await take_off(v, altitude, cfg.takeoff_timeout_s, cfg.land_timeout_s)
+        note = await take_off(v, altitude, cfg.takeoff_timeout_s, cfg.land_timeout_s)
+        if note is not None:
+            self._say(note)
         state = await v.telemetry()
         await v.start_offboard(state.position_W, state.yaw_enu_rad)
         return state

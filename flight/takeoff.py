@@ -15,7 +15,13 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.flight.vehicle import ClearanceProbe, LinkError, Vehicle, takeoff_timeout_s
+from outcrop.flight.vehicle import (
+    TAKEOFF_TOLERANCE_M,
+    ClearanceProbe,
+    LinkError,
+    Vehicle,
+    takeoff_timeout_s,
+)
 
 __all__ = ["LOST", "refusal", "take_off"]
 
@@ -53,10 +59,11 @@ def refusal(
 
 async def take_off(
     vehicle: Vehicle, altitude_m: float, timeout_s: float | None, land_timeout_s: float
-) -> None:
+) -> str | None:
     """Arm and take off to ``altitude_m`` above home within ``timeout_s`` (None: from the
-    climb, :func:`~outcrop.flight.vehicle.takeoff_timeout_s`).  A failed take-off lands
-    (the vehicle may be in the air) unless the link is lost, and raises its LinkError."""
+    climb, :func:`~outcrop.flight.vehicle.takeoff_timeout_s`); a line to say when PX4 ended
+    the take-off off that height.  A failed take-off lands (the vehicle may be in the air)
+    unless the link is lost, and raises its LinkError."""
     await vehicle.arm()
     timeout = takeoff_timeout_s(altitude_m) if timeout_s is None else timeout_s
     try:
@@ -66,3 +73,10 @@ async def take_off(
             with contextlib.suppress(LinkError):
                 await vehicle.land(land_timeout_s)
         raise
+    height = (await vehicle.telemetry()).relative_altitude_m
+    if abs(height - altitude_m) <= TAKEOFF_TOLERANCE_M:
+        return None
+    return (
+        f"PX4 ended its take-off at {height:.1f} m above home ({altitude_m:.1f} m asked "
+        "for): flying on from there"
+    )

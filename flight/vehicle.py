@@ -39,7 +39,7 @@ TAKEOFF_TOLERANCE_M = 0.5
 """A take-off is done within this of the height asked for [m]: PX4 settles where its
 barometer-driven height estimate says, tenths of a metre off."""
 TAKEOFF_CLIMB_M_S = 1.5  # PX4's default take-off climb rate (MPC_TKO_SPEED)
-_TAKEOFF_SETTLE_S = 2.0  # finished off the height for this long: the take-off failed
+_TAKEOFF_SETTLE_S = 2.0  # finished off the height and still for this long: done there
 _SETTLED_M_S = 0.2  # climbing or sinking slower than this: settled
 
 
@@ -116,16 +116,18 @@ class TakeoffWatch:
     IN_AIR, its take-off mode finished: holding), with the height above home within
     ``tolerance_m`` of the one asked for.
 
-    :meth:`done` raises LinkError (``"TAKEOFF_OFF_HEIGHT"``) when PX4 has been seen taking
-    off, has left its take-off mode, and the vehicle has stayed still (no climb or sink) off
-    the height for 2 s.  (The flight-mode telemetry lags: the vehicle may be in the air and
-    climbing before it shows TAKEOFF.)
+    It is done, too, when PX4 has been seen taking off, has left its take-off mode and the
+    vehicle has stayed still (no climb or sink) off the height for 2 s: PX4 ended the
+    take-off where it did (a take-off below its own minimum height goes higher), and the
+    flight goes on from there (``off_height`` says so).  The flight-mode telemetry lags: the
+    vehicle may be in the air and climbing before it shows TAKEOFF.
     """
 
     def __init__(self, altitude_m: float, tolerance_m: float = TAKEOFF_TOLERANCE_M) -> None:
         self.altitude_m, self.tolerance_m = altitude_m, tolerance_m
         self._took_off = False
         self._off_since_s: float | None = None
+        self.off_height = False
 
     def done(self, now_s: float, state: VehicleTelemetry) -> bool:
         if state.flight_mode == "TAKEOFF":
@@ -142,11 +144,8 @@ class TakeoffWatch:
         if self._off_since_s is None:
             self._off_since_s = now_s
         elif now_s - self._off_since_s >= _TAKEOFF_SETTLE_S:
-            raise LinkError(
-                f"PX4 finished its take-off at {height:.2f} m above home, outside "
-                f"{self.tolerance_m:g} m of the {self.altitude_m:.2f} m asked for",
-                "TAKEOFF_OFF_HEIGHT",
-            )
+            self.off_height = True
+            return True
         return False
 
 

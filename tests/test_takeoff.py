@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from outcrop.flight.vehicle import LinkError, TakeoffWatch, VehicleTelemetry, takeoff_timeout_s
+from outcrop.flight.vehicle import TakeoffWatch, VehicleTelemetry, takeoff_timeout_s
 
 
 def state(landed: str, mode: str, height_m: float, climb_m_s: float = 0.0) -> VehicleTelemetry:
@@ -24,16 +24,16 @@ def test_a_take_off_is_done_when_px4_has_finished_it_within_the_tolerance() -> N
     assert not watch.done(4.0, state("TAKING_OFF", "TAKEOFF", 1.2, 1.5))
     assert not watch.done(5.0, state("IN_AIR", "TAKEOFF", 2.5))  # PX4 still taking off
     assert watch.done(6.0, state("IN_AIR", "HOLD", 2.1))  # settled 0.4 m short: done
+    assert not watch.off_height
 
 
-def test_a_take_off_finished_off_the_height_fails_once_the_vehicle_is_still() -> None:
-    watch = TakeoffWatch(2.5, tolerance_m=0.3)
+def test_a_take_off_px4_ended_off_the_height_is_done_once_the_vehicle_is_still() -> None:
+    watch = TakeoffWatch(2.0, tolerance_m=0.3)
     assert not watch.done(0.0, state("IN_AIR", "TAKEOFF", 1.0, 1.5))
-    assert not watch.done(0.5, state("IN_AIR", "HOLD", 1.9, 0.5))  # still climbing
-    assert not watch.done(1.0, state("IN_AIR", "HOLD", 1.9))
-    assert not watch.done(2.9, state("IN_AIR", "HOLD", 1.9))  # it may still settle
-    with pytest.raises(LinkError, match=r"finished its take-off at 1\.90 m.*0\.3 m of the 2\.50"):
-        watch.done(3.1, state("IN_AIR", "HOLD", 1.9))
+    assert not watch.done(0.5, state("IN_AIR", "HOLD", 2.9, 0.5))  # still climbing
+    assert not watch.done(1.0, state("IN_AIR", "HOLD", 2.97))
+    assert not watch.done(2.9, state("IN_AIR", "HOLD", 2.97))  # it may still settle
+    assert watch.done(3.1, state("IN_AIR", "HOLD", 2.97)) and watch.off_height
 
 
 def test_the_take_off_timeout_grows_with_the_climb() -> None:
