@@ -9,7 +9,15 @@ from numpy.typing import ArrayLike
 
 from outcrop.flight.supervisor import SupervisorConfig
 
-__all__ = ["FlightConfig"]
+__all__ = ["ON_INTERRUPT", "FlightConfig"]
+
+
+ON_INTERRUPT = {
+    "land": "braked and landed where it was",
+    "rtl": "braked and handed over to PX4's return to launch",
+    "hold": "braked; PX4 holds there",
+}
+"""What an interrupted flight may do (``FlightConfig.on_interrupt``), as its reason says."""
 
 
 @dataclass(frozen=True)
@@ -56,9 +64,9 @@ class FlightConfig:
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
 
     def __post_init__(self) -> None:
-        if self.on_interrupt not in ("land", "rtl", "hold"):
+        if self.on_interrupt not in ON_INTERRUPT:
             raise ValueError(
-                f"on_interrupt: expected land, rtl or hold, got {self.on_interrupt!r}"
+                f"on_interrupt: expected {', '.join(ON_INTERRUPT)}, got {self.on_interrupt!r}"
             )
 
     def mission_time_s(

@@ -80,8 +80,7 @@ class Navigator:
         self.bounds_max_W = np.asarray(bounds_max_W, dtype=np.float64).reshape(3)
         self.sensor = sensor
         intr = sensor.intrinsics
-        hfov_deg = math.degrees(2.0 * math.atan(intr.width / (2.0 * intr.fx)))
-        self.is_narrow = hfov_deg < cfg.narrow_fov_deg
+        self.is_narrow = math.degrees(intr.hfov_rad) < cfg.narrow_fov_deg
         self.clearance_m = cfg.clearance_m + (
             cfg.narrow_extra_clearance_m if self.is_narrow else 0.0
         )

@@ -211,9 +211,9 @@ class PathFollower:
         stretch, the first point further on that lies ``_HEADING_M`` off horizontally (a
         path climbing along a wall drifts toward it: the sensor must look that way); the
         current heading on a vertical path."""
-        s = self._s_ref + np.arange(2.0, max(2.0, self._s[-1] - self._s_ref) + 1e-9, 0.25)
-        for at in s[: int(_HEADING_SEARCH_M / 0.25)]:
-            look = self._point_at(float(at)) - position_W
+        ahead = np.arange(2.0, 2.0 + _HEADING_SEARCH_M, 0.25)  # from 2 m on, every 0.25 m
+        for at in ahead[ahead <= max(2.0, self._s[-1] - self._s_ref) + 1e-9]:
+            look = self._point_at(self._s_ref + float(at)) - position_W
             if float(np.linalg.norm(look[:2])) > _HEADING_M:
                 return math.atan2(look[1], look[0])
         return self._heading
@@ -248,8 +248,7 @@ class PathFollower:
         to = self._unseen_next_W - position_W
         if float(np.linalg.norm(to[:2])) < _TURN_FIRST_FROM_M:
             return True
-        intr = self.sensor.intrinsics
-        half_rad = math.atan(0.5 * intr.width / intr.fx)
+        half_rad = 0.5 * self.sensor.intrinsics.hfov_rad
         return abs(_wrap(math.atan2(to[1], to[0]) - yaw_rad)) <= half_rad
 
     def _ahead(self, from_m: float, to_m: float) -> NDArray[np.float64]:

@@ -146,7 +146,7 @@ def _way_out(
     keeps = np.flatnonzero(geometry.signed_distance(samples) >= need_m)
     if len(keeps):
         s = arc_lengths(path)
-        at = float(np.linalg.norm(np.diff(samples[: keeps[0] + 1], axis=0), axis=1).sum())
+        at = float(arc_lengths(samples)[keeps[0]])
         head = path[: int(np.searchsorted(s, at, side="right"))]
         path = np.vstack([head, point_at(path, s, at)]) if at > s[len(head) - 1] else head
     why = (

@@ -26,7 +26,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.flight.flight_config import FlightConfig
+from outcrop.flight.flight_config import ON_INTERRUPT, FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.landing import end_flight
 from outcrop.flight.mission import Mission
@@ -45,14 +45,8 @@ from outcrop.flight.vehicle import (
 )
 from outcrop.planning.box_geometry import BoxGeometry
 
-__all__ = ["ON_INTERRUPT", "Interrupt", "fly_mission"]
+__all__ = ["Interrupt", "fly_mission"]
 
-ON_INTERRUPT = {
-    "land": "braked and landed where it was",
-    "rtl": "braked and handed over to PX4's return to launch",
-    "hold": "braked; PX4 holds there",
-}
-"""What an interrupted flight does (``FlightConfig.on_interrupt``), as its reason says."""
 Interrupt = Callable[[], str | None]
 """Why the flight is to stop now (e.g. ``"interrupted (SIGINT)"``), None while it is not."""
 

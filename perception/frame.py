@@ -55,6 +55,11 @@ class Intrinsics:
         fy = height / (2.0 * math.tan(math.radians(vfov_deg) / 2.0))
         return cls(width, height, fx, fy, (width - 1) / 2.0, (height - 1) / 2.0)
 
+    @property
+    def hfov_rad(self) -> float:
+        """Horizontal field of view [rad] (what :meth:`from_fov` was given, in degrees)."""
+        return 2.0 * math.atan(self.width / (2.0 * self.fx))
+
     def rays_C(self) -> NDArray[np.float64]:
         """Ray direction of every pixel with z = 1, shape (height, width, 3), camera frame.
 

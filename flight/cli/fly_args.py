@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from outcrop.flight.flight_config import ON_INTERRUPT
+
 __all__ = ["FLY_SENSORS", "add_fly_parser"]
 
 FLY_SENSORS = ("realsense-d435", "teraranger-evo-64px", "teraranger-evo-60m")
@@ -109,7 +111,7 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     fly.add_argument(
         "--on-interrupt",
-        choices=("land", "rtl", "hold"),
+        choices=tuple(ON_INTERRUPT),
         default="land",
         help="on Ctrl-C or SIGTERM: brake, then land where it is (default), return to "
         "launch, or hold",
