@@ -131,6 +131,20 @@ class VehicleLink(MavsdkSession):
                 "NOT_HEALTHY",
             ) from error
 
+    async def request_telemetry_rate(self, rate_hz: float) -> None:
+        """Ask the autopilot to send position, velocity and attitude at ``rate_hz`` [Hz].
+
+        Raises
+        ------
+        LinkError
+            With MAVSDK's result if the autopilot refuses.
+        """
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz must be finite and > 0, got {rate_hz}")
+        tel = self._telemetry
+        await self._request("set position rate", tel.set_rate_position_velocity_ned(rate_hz))
+        await self._request("set attitude rate", tel.set_rate_attitude_euler(rate_hz))
+
     async def arm(self) -> None:
         """Arm the motors. Raises LinkError with MAVSDK's result (e.g. COMMAND_DENIED)."""
         await self._request("arm", self._action.arm())

@@ -5,6 +5,7 @@
     outcrop plan SCENE --json OUT [--planner …] [--clearance-m M] [--plot PNG]
     outcrop replay DATASET --out DIR [--goal X,Y,Z]
     outcrop bench planners|mapping|flight [--seeds N] [--out DIR]
+    outcrop bench response [--px4 BUILD_DIR] [--traces DIR]
 
 Failures exit ≠ 0 with one line on stderr naming the reason, never a traceback for a
 user's mistake.
@@ -145,6 +146,28 @@ def build_parser() -> argparse.ArgumentParser:
         help="also fly every flight on PX4 SITL (a fresh SIH quadrotor each, real time) from "
         "this build folder (holding bin/px4 and etc/); the two side by side",
     )
+    br = bench_sub.add_parser(
+        "response",
+        help="the embedded simulator's answer to set points against PX4 SITL's",
+        description="Replay PX4 SITL's recorded answers to set-point scripts (steps, a 90° "
+        "corner, stops from 1 and 2 m/s, a curve, yaw steps) through the embedded "
+        "simulator and print the position error per script, with the targets; with --px4, "
+        "first record the traces on PX4 SITL.",
+    )
+    br.add_argument(
+        "--px4",
+        metavar="BUILD_DIR",
+        help="record the traces on PX4 SITL from this build folder (a fresh PX4 per "
+        "script) into --out, then compare",
+    )
+    br.add_argument(
+        "--traces",
+        metavar="DIR",
+        help="compare against the traces in DIR (default: the committed datasets/px4_response)",
+    )
+    br.add_argument(
+        "--out", default="out/bench/px4_response", metavar="DIR", help="where --px4 writes"
+    )
     bm = bench_sub.add_parser(
         "mapping",
         help="OctoMap fusion speed and accuracy per sensor model",
@@ -185,6 +208,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             px4 = Path(args.px4) if args.px4 else None
             return run_flight_bench(args.seeds, Path(args.out), args.families, args.sensors, px4)
+        if args.bench == "response":
+            from outcrop.flight.bench.px4_response import run_response_bench
+
+            return run_response_bench(
+                Path(args.out),
+                Path(args.px4) if args.px4 else None,
+                Path(args.traces) if args.traces else None,
+            )
         if args.bench == "mapping":
             from outcrop.flight.bench.mapping import run_mapping_bench
 

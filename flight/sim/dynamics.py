@@ -94,6 +94,9 @@ class PointMassQuad:
     yaw_rad: float = np.pi / 2.0
     yaw_rate_rad_s: float = 0.0
     gust_W: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+    drift_W: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+    """An estimate drift: how much faster the position moves than the velocity says [m/s]
+    (zero unless set: ``outcrop bench response`` replays PX4 SITL's)."""
 
     def __post_init__(self) -> None:
         self._rng = np.random.default_rng(self.config.seed)
@@ -162,7 +165,7 @@ class PointMassQuad:
             self.yaw_rate_rad_s = 0.0
             accel = np.array([0.0, 0.0, -GRAVITY_M_S2])
         self.velocity_W = self.velocity_W + accel * dt_s
-        self.position_W = self.position_W + self.velocity_W * dt_s
+        self.position_W = self.position_W + (self.velocity_W + self.drift_W) * dt_s
         if self.position_W[2] <= 0.0:
             self.position_W[2] = 0.0
             if self.velocity_W[2] < 0.0:
