@@ -132,18 +132,29 @@ class VehicleLink(MavsdkSession):
             ) from error
 
     async def request_telemetry_rate(self, rate_hz: float) -> None:
-        """Ask the autopilot to send position, velocity and attitude at ``rate_hz`` [Hz].
-
-        Raises
-        ------
-        LinkError
-            With MAVSDK's result if the autopilot refuses.
-        """
+        """Ask the autopilot for position, velocity and attitude at ``rate_hz`` [Hz];
+        LinkError with MAVSDK's result if it refuses."""
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz must be finite and > 0, got {rate_hz}")
         tel = self._telemetry
         await self._request("set position rate", tel.set_rate_position_velocity_ned(rate_hz))
         await self._request("set attitude rate", tel.set_rate_attitude_euler(rate_hz))
+
+    async def home_W(self, timeout_s: float) -> NDArray[np.float64]:
+        """Home as PX4 reports it (HOME_POSITION: where it armed, or booted), in its local
+        frame, world ENU [m], not where the vehicle stands; LinkError ``"TIMEOUT"`` when
+        none came within ``timeout_s``."""
+        found: list[NDArray[np.float64]] = []
+
+        async def known() -> bool:
+            home = await self._telemetry.home()
+            ned = (home.local_north_m, home.local_east_m, home.local_down_m)
+            if all(math.isfinite(v) for v in ned):
+                found.append(ned2enu(ned))
+            return bool(found)
+
+        await self._wait_until(known, timeout_s, "PX4's home position")
+        return _frozen_vector(found[0])
 
     async def arm(self) -> None:
         """Arm the motors. Raises LinkError with MAVSDK's result (e.g. COMMAND_DENIED)."""

@@ -171,8 +171,7 @@ class _Run:
         self.nav.use_clock(self.clock.simulated)
         self._say("waiting for the vehicle to be healthy")
         await v.wait_healthy(cfg.health_timeout_s)
-        state = await v.telemetry()
-        self.home_W = np.asarray(state.position_W, dtype=np.float64).copy()
+        self.home_W = np.array(await v.home_W(cfg.health_timeout_s), dtype=np.float64)
         self.legs = self.mission.legs(self.home_W)
         self.result.legs_W = self.legs
         nav = self.nav

@@ -30,9 +30,9 @@ async def within(awaitable: Awaitable[T], timeout_s: float = 20.0) -> T:
 
 
 @asynccontextmanager
-async def sim_and_link() -> AsyncIterator[tuple[SimVehicle, VehicleLink]]:
+async def sim_and_link(**config: object) -> AsyncIterator[tuple[SimVehicle, VehicleLink]]:
     port = free_udp_port()
-    with SimVehicle(SimVehicleConfig(gcs_port=port)) as sim:
+    with SimVehicle(SimVehicleConfig(gcs_port=port, **config)) as sim:  # type: ignore[arg-type]
         sim.start(time_scale=2.0)
         link = await within(VehicleLink.connect(f"udpin://127.0.0.1:{port}", timeout_s=10.0))
         async with link:
@@ -43,6 +43,23 @@ async def airborne(link: VehicleLink, altitude_m: float = 3.0) -> None:
     await within(link.wait_healthy(timeout_s=10.0))
     await within(link.arm())
     await within(link.takeoff(altitude_m, timeout_s=15.0))
+
+
+def test_home_is_read_from_px4_not_taken_from_where_the_vehicle_is() -> None:
+    async def fly() -> None:
+        # spawned 5 m east and 3 m south of the local frame's origin
+        async with sim_and_link(spawn_xy_m=(5.0, -3.0)) as (sim, link):
+            np.testing.assert_allclose(await within(link.home_W(10.0)), [5.0, -3.0, 0.0])
+            await airborne(link)
+            await within(link.start_offboard(sim.position_W, 0.0))
+            await within(link.set_position([9.0, 1.0, 3.0], 0.0))
+            await poll(lambda: _away(link), 15.0, "4 m away from home")
+            np.testing.assert_allclose(await within(link.home_W(1.0)), [5.0, -3.0, 0.0])
+
+    async def _away(link: VehicleLink) -> bool:
+        return float(np.linalg.norm((await link.telemetry()).position_W[:2] - [5.0, -3.0])) > 4.0
+
+    asyncio.run(fly())
 
 
 def test_connect_arm_takeoff_offboard_in_enu_hold_land() -> None:

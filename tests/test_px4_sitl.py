@@ -41,11 +41,15 @@ def test_px4_takes_off_on_its_own_terms_and_lands() -> None:
         link = await wait_within(VehicleLink.connect(px4.url, timeout_s=20.0), 30.0)
         async with link:
             await wait_within(link.wait_healthy(30.0), 40.0)
+            at_start = (await link.telemetry()).position_W
+            home = await wait_within(link.home_W(10.0), 20.0)
+            assert float(np.linalg.norm(home[:2] - at_start[:2])) < 1.0  # where it stands
             await wait_within(link.arm(), 20.0)
             await wait_within(link.takeoff(2.5, 25.0), 40.0)
             state = await link.telemetry()
             assert state.landed_state == "IN_AIR" and state.flight_mode == "HOLD"
             assert abs(state.relative_altitude_m - 2.5) <= 0.5
+            assert abs(state.position_W[2] - (await link.home_W(1.0))[2] - 2.5) <= 0.5
             await wait_within(link.land(40.0), 50.0)
             assert (await link.telemetry()).landed_state == "ON_GROUND"
 

@@ -188,6 +188,10 @@ class LockstepVehicle:
         )
 
     # ------------------------------------------------------------------ telemetry
+    async def home_W(self, timeout_s: float) -> NDArray[np.float64]:
+        """The simulated PX4's home (its spawn point), world ENU [m]."""
+        return self.sim.home_W.copy()
+
     async def telemetry(self) -> VehicleTelemetry:
         return self._telemetry()
 
