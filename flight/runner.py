@@ -157,7 +157,10 @@ class _Run:
             self.nav.close()
         r.replans, r.fallbacks = self.nav.n_plans, self.nav.n_fallbacks
         r.abandoned_plans = self.nav.n_abandoned
-        r.failsafes = [e.to_json() for e in self.supervisor.events]
+        r.failsafes = [  # since take-off, as time_s (the clock may be the machine's)
+            {**e.to_json(), "time_s": round(e.time_s - self.t_start, 3)}
+            for e in self.supervisor.events
+        ]
         r.clearance_m, r.clearance_floor_m = self.nav.config.clearance_m, self.nav.floor_m
         self._measure_clearance()
         if r.track_W:

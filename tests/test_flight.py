@@ -131,11 +131,13 @@ def test_depth_stopping_mid_flight_brakes_holds_and_resumes(pillars: Scene) -> N
     brakes = [e for e in result.failsafes if e["kind"] == "BRAKE"]
     assert brakes and "depth stale" in brakes[0]["cause"]
     # the last frame came at most one sensor period before the stall; the brake follows
-    # 0.5 s (the staleness limit) after it, within one control tick
-    delay = brakes[0]["time_s"] - depth.stalled_at_s
+    # 0.5 s (the staleness limit) after it, within one control tick (failsafe times count
+    # from take-off, the first control tick)
+    t_brake = speeds[0][0] + brakes[0]["time_s"]
+    delay = t_brake - depth.stalled_at_s
     assert 0.5 - sensor.period_s <= delay <= 0.5 + 0.05 + 1e-6
+    assert 0.0 < brakes[0]["time_s"] < result.time_s
     # holding: at rest within 1.5 s of the brake (2 m/s at 2.5 m/s^2 needs 0.8 s)
-    t_brake = brakes[0]["time_s"]
     after = [v for t, v in speeds if t_brake + 1.5 <= t < depth.stalled_at_s + 4.0]
     assert after and max(after) < 0.15
     assert any(e["kind"] == "RESUME" for e in result.failsafes)
