@@ -107,7 +107,7 @@ class Navigator:
                 self.bounds_max_W,
                 tube_m=cfg.vehicle_radius_m + self.clearance_m,
                 keep_m=cfg.vehicle_radius_m + self.clearance_m - 0.1,
-                half_vfov_rad=math.atan(intr.height / (2.0 * intr.fy)),
+                half_vfov_rad=0.5 * intr.vfov_rad,
                 config=look,
             )
             if self.map.seen is not None
@@ -122,7 +122,7 @@ class Navigator:
                 self.bounds_max_W,
                 radius_m=cfg.vehicle_radius_m,
                 keep_m=cfg.vehicle_radius_m + self.clearance_m,
-                half_vfov_rad=math.atan(intr.height / (2.0 * intr.fy)),
+                half_vfov_rad=0.5 * intr.vfov_rad,
                 config=blind,
             )
         )

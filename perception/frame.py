@@ -60,6 +60,11 @@ class Intrinsics:
         """Horizontal field of view [rad] (what :meth:`from_fov` was given, in degrees)."""
         return 2.0 * math.atan(self.width / (2.0 * self.fx))
 
+    @property
+    def vfov_rad(self) -> float:
+        """Vertical field of view [rad] (what :meth:`from_fov` was given, in degrees)."""
+        return 2.0 * math.atan(self.height / (2.0 * self.fy))
+
     def rays_C(self) -> NDArray[np.float64]:
         """Ray direction of every pixel with z = 1, shape (height, width, 3), camera frame.
 

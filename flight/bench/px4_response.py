@@ -10,15 +10,14 @@ position error against PX4's trace is reported per script: RMS and max, with the
 
 A trace's columns (world ENU, positions relative to where the script started, yaw
 relative to the heading then): ``t_s`` (when PX4's state was read, host clock), the set
-point sent right after (``sp_e sp_n sp_u``
-[m], ``sp_ve sp_vn sp_vu`` [m/s], ``sp_yaw`` [rad]) and the state PX4 reported then (``e n
-u``, ``ve vn vu``, ``yaw``).  Lines starting with ``#`` say where the trace came from.
+point sent right after (``sp_e sp_n sp_u`` [m], ``sp_ve sp_vn sp_vu`` [m/s], ``sp_yaw``
+[rad]) and the state PX4 reported then (``e n u``, ``ve vn vu``, ``yaw``).  Lines starting
+with ``#`` say where the trace came from.
 """
 
 from __future__ import annotations
 
 import asyncio
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,17 +26,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 from outcrop.flight.bench.response_scripts import SCRIPTS, Script
+from outcrop.flight.ned import wrap_rad
 from outcrop.flight.px4_sitl import check_build
 from outcrop.flight.sim.dynamics import DynamicsConfig, PointMassQuad, Setpoint
 
 __all__ = [
+    "COLUMNS",
     "MAX_TARGET_M",
     "RMS_TARGET_M",
+    "TRACES_DIR",
     "ResponseTrace",
+    "estimate_drift",
     "read_trace",
+    "record_px4_response",
     "replay_embedded",
     "run_response_bench",
     "trace_errors",
+    "write_trace",
 ]
 
 RMS_TARGET_M = 0.15
@@ -84,7 +89,8 @@ def read_trace(path: Path) -> ResponseTrace:
 
 
 def write_trace(path: Path, rows: list[list[float]], comment: str) -> None:
-    """Write rows of :data:`COLUMNS` as CSV (millimetres, milliradians) under a comment."""
+    """Write rows of :data:`COLUMNS` as CSV, to the millimetre and milliradian, under a
+    comment."""
     lines = [f"# {line}" for line in comment.splitlines()] + [",".join(COLUMNS)]
     lines += [",".join(f"{v:.3f}" for v in row) for row in rows]
     path.write_text("\n".join(lines) + "\n")
@@ -133,7 +139,7 @@ def trace_errors(trace: ResponseTrace, config: DynamicsConfig | None = None) -> 
     and the yaw error RMS and max [°]."""
     positions, yaws = replay_embedded(trace, config)
     error = np.linalg.norm(positions - trace.position, axis=1)
-    yaw_error = np.degrees(np.abs((yaws - trace.yaw + np.pi) % (2.0 * np.pi) - np.pi))
+    yaw_error = np.degrees(np.abs(wrap_rad(yaws - trace.yaw)))
     return {
         "rms_m": float(np.sqrt(np.mean(error**2))),
         "max_m": float(np.max(error)),
@@ -164,7 +170,7 @@ async def _record_script(url: str, script: Script) -> list[list[float]]:
             offset, velocity, yaw = script.setpoint(max(t_s, 0.0))
             await link.set_position_velocity(origin + offset, velocity, yaw0 + yaw)
             if t_s >= 0.0:
-                measured_yaw = (tel.yaw_enu_rad - yaw0 + math.pi) % (2.0 * math.pi) - math.pi
+                measured_yaw = float(wrap_rad(tel.yaw_enu_rad - yaw0))
                 rows.append(
                     [t_s, *offset, *velocity, yaw, *(tel.position_W - origin),
                      *tel.velocity_W, measured_yaw]
