@@ -46,9 +46,14 @@ class FlightConfig:
         where it is (beside rock: at the nearest spot whose column down is clear),
         ``"rtl"`` (PX4's return to launch) or ``"hold"`` (PX4 holds there).
     settle_speed_m_s, settle_s : float
-        The last waypoint is reached once the vehicle, within ``goal_tolerance_m`` of it,
-        is slower than ``settle_speed_m_s`` [m/s] (or has been within it for ``settle_s``
-        [s]): it stops at the goal rather than passing it.
+        The last waypoint is reached once the vehicle, within half ``goal_tolerance_m`` of
+        it, is slower than ``settle_speed_m_s`` [m/s] (or has been within
+        ``goal_tolerance_m`` for ``settle_s`` [s]): it stops at the goal rather than
+        passing it, and PX4's drifting estimate has time to come back to it.
+    assist_gain_1_s, assist_limit_m_s : float
+        The navigator's own position gain on top of PX4's, across the direction of motion
+        [1/s], and the most it adds to the velocity feed-forward [m/s]
+        (``outcrop.flight.position_assist``).
     """
 
     control_rate_hz: float = 20.0
@@ -61,6 +66,8 @@ class FlightConfig:
     on_interrupt: str = "land"
     settle_speed_m_s: float = 0.1
     settle_s: float = 3.0
+    assist_gain_1_s: float = 1.5
+    assist_limit_m_s: float = 0.5
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
 
     def __post_init__(self) -> None:

@@ -4,9 +4,10 @@ A goal at a photo stand-off lies closer to rock than the wanted clearance; landi
 down from it descends the whole face at that distance, drifting with the wind.  A flight
 that ends without reaching its goal (TIMEOUT, UNREACHABLE) may end moving, beside rock.
 So the vehicle first stops and moves level, away from the mapped surface, to the nearest
-spot whose column down to the ground keeps the wanted clearance from every mapped box
-(:func:`landing_spot`), then lands (:func:`fly_level_to`).  Where its own column has room
-all the way down, it stops and lands where it is.
+spot whose column down to the ground keeps the wanted clearance from every mapped box,
+and room for PX4's drift as it lands (:func:`landing_spot`), then lands
+(:func:`fly_level_to`).  Where its own column has room all the way down, it stops and
+lands where it is.
 """
 
 from __future__ import annotations
@@ -20,12 +21,16 @@ from numpy.typing import NDArray
 from outcrop.flight.vehicle import Clock, LinkError, Vehicle
 from outcrop.planning.box_geometry import BoxGeometry
 
-__all__ = ["SPEED_M_S", "end_flight", "fly_level_to", "landing_spot"]
+__all__ = ["LAND_DRIFT_M", "SPEED_M_S", "end_flight", "fly_level_to", "landing_spot"]
 
 _COLUMN_STEP_M = 0.1  # spacing of the column's samples
 _SEARCH_M, _SEARCH_STEP_M = 3.0, 0.1  # how far, in what steps, a landing spot is sought
 _DIRECTIONS = 32  # horizontal directions tried at each distance
 _ARRIVED_M, _STOPPED_M_S = 0.15, 0.2  # the move ends this close to the spot, this slow
+LAND_DRIFT_M = 0.3
+"""How far PX4 wanders off the column while it lands in its own mode [m]: its estimate
+drifts by tenths of a metre per second (``outcrop.flight.sim.dynamics``) and its position
+loop alone holds it off by about that much; a landing column keeps this much more."""
 SPEED_M_S = 0.5
 """Speed of the level move to the landing spot [m/s] (close to rock: slow)."""
 

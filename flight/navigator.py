@@ -27,17 +27,18 @@ from numpy.typing import ArrayLike, NDArray
 
 from outcrop.flight.blind_look import BlindConfig, BlindLook
 from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
-from outcrop.flight.landing import landing_spot
+from outcrop.flight.landing import LAND_DRIFT_M, landing_spot
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.path_follower import PathFollower
-from outcrop.flight.replan import Snapshot, warm_up
+from outcrop.flight.replan import Snapshot, away_from_boxes, warm_up
 from outcrop.flight.replanner import Replanner
 from outcrop.flight.strategy import Command
 from outcrop.flight.vertical_look import LookConfig, VerticalLook
 from outcrop.mapping.extract import ObstacleExtractor
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.perception.frame import DepthFrame, SensorModel
+from outcrop.planning.box_geometry import BoxGeometry
 from outcrop.planning.planner import PlannerConfig
 
 __all__ = ["Navigator"]
@@ -45,6 +46,8 @@ __all__ = ["Navigator"]
 # at rest at the end of a path to a stand-in for the goal (the goal is too close to rock)
 _PARKED_M, _PARKED_M_S, _PARKED_S = 0.3, 0.2, 2.0
 _HOLD_M_S = 0.3  # slower than this, the vehicle may hold while a first plan is made
+_PUSH_GAIN_1_S, _PUSH_MAX_M_S = 5.0, 1.0  # keeping off rock below the floor
+_PUSH_FROM_M = 0.1  # ... and this much above it
 
 
 class Navigator:
@@ -241,14 +244,15 @@ class Navigator:
 
     def landing_spot(self, position_W: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """Where to land from ``position_W``: None (here) when the column below keeps the
-        wanted clearance from the map, else the nearest level spot whose column does
-        (``outcrop.flight.landing``)."""
+        wanted clearance from the map with room for PX4's drift in its landing mode, else
+        the nearest level spot whose column does (``outcrop.flight.landing``)."""
         problem = self._plans.problem
         if problem is None:
             return None
         radius = self.config.vehicle_radius_m
         return landing_spot(
-            problem.geometry, np.asarray(position_W, dtype=np.float64), radius + self.clearance_m,
+            problem.geometry, np.asarray(position_W, dtype=np.float64),
+            radius + self.clearance_m + LAND_DRIFT_M,
             radius + self.floor_m, self.bounds_min_W, self.bounds_max_W,
         )  # fmt: skip
 
@@ -309,7 +313,27 @@ class Navigator:
         self._hold_W = None
         problem = self._plans.problem
         geometry = None if problem is None else problem.geometry
-        return self._follower.follow(now_s, position_W, velocity_W, yaw_rad, dt_s, geometry, plan)
+        command = self._follower.follow(
+            now_s, position_W, velocity_W, yaw_rad, dt_s, geometry, plan
+        )
+        return self._kept_off(command, position_W, geometry)
+
+    def _kept_off(
+        self, command: Command, position_W: NDArray[np.float64], geometry: BoxGeometry | None
+    ) -> Command:
+        """The command kept off mapped rock closer than the floor: its set point moved out
+        to where it keeps the floor, and the vehicle pushed straight away from rock it is
+        closer to than that.  PX4's estimate drifts by tenths of a metre per second and its
+        position loop lags; a set point beside rock does not hold the vehicle off it."""
+        if geometry is None:
+            return command
+        floor = self.config.vehicle_radius_m + self.floor_m
+        target = command.position_W
+        deficit, away = _below(geometry, target, floor)
+        target = target + deficit * away
+        deficit, away = _below(geometry, position_W, floor + _PUSH_FROM_M)
+        push = min(_PUSH_GAIN_1_S * deficit, _PUSH_MAX_M_S) * away
+        return replace(command, position_W=target, velocity_W=command.velocity_W + push)
 
     @property
     def path_W(self) -> NDArray[np.float64]:
@@ -329,3 +353,13 @@ class Navigator:
     def distance_to_goal(self, position_W: NDArray[np.float64]) -> float:
         assert self.goal_W is not None
         return float(np.linalg.norm(self.goal_W - position_W))
+
+
+def _below(
+    geometry: BoxGeometry, point_W: NDArray[np.float64], need_m: float
+) -> tuple[float, NDArray[np.float64]]:
+    """How far ``point_W`` is closer than ``need_m`` to the boxes [m] (0 when it is not),
+    and the unit direction straight away from them (zeros where there is none)."""
+    gap = geometry.nearest_distance(point_W)
+    away = None if gap >= need_m else away_from_boxes(geometry, point_W)
+    return (0.0, np.zeros(3)) if away is None else (need_m - gap, away)

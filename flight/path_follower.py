@@ -22,9 +22,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from outcrop.flight.blind_look import BackOff, BlindLook
+from outcrop.flight.braking import stopping_limit_m_s
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.navigator_config import NavigatorConfig
+from outcrop.flight.ned import wrap_rad
 from outcrop.flight.path_track import arc_lengths, point_at, project, tangent, turn_speed_limit
+from outcrop.flight.seen_ahead import in_view, seen_ahead
 from outcrop.flight.strategy import Command, PlanEvent
 from outcrop.flight.vertical_look import Nod, VerticalLook
 from outcrop.perception.frame import SensorModel
@@ -36,11 +39,14 @@ _GATE_STEP_M = 0.2  # spacing of the path samples searched for openings
 _HOLD_SHORT_M = 0.5  # how far short of a blocked stretch of path the vehicle stops
 _LOW_BEHIND_M = 0.3  # a low-clearance stretch is still slow just behind the vehicle
 _MIN_LEAD_M, _LEAD_S = 0.3, 0.5  # the reference's lead: at least this, or this much time
-_END_SHORT_M = 0.25  # the reference comes to rest this short of the end, then holds the end
+_END_SHORT_M = 0.25  # the reference comes to rest this short of the end ...
+_HOLD_END_M, _HOLD_SLOW_M_S = 0.5, 0.5  # ... and holds it from this near, this slow
 _APPROACH_M, _APPROACH_MIN_M_S = 1.0, 0.15  # the final approach to an end close to rock
-_TURN_FIRST_FROM_M, _TURN_FIRST_M = 0.3, 1.0  # a narrow sensor faces unseen path this near
+_OVERSHOOT_M = 0.5  # PX4 SITL overshoots a stop from cruise by up to this much
+_MOVING_M_S = 0.3  # slower, the way the vehicle goes is the path's
 _HEADING_M, _HEADING_SEARCH_M = 0.5, 6.0  # the heading: toward path this far off, this near
 _AWAY_M = 0.5  # a back-off turns from the first path point at least this far sideways
+_VIEW_MARGIN_RAD = math.radians(10.0)  # the way ahead stays this far inside the view
 
 _Blind = tuple[float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], bool]
 """The next blind point ahead (``outcrop.flight.blind_look``): its arc length, the point,
@@ -99,6 +105,7 @@ class PathFollower:
         self._s_ref = 0.0
         self._s_proj = 0.0
         self._v_ref = 0.0
+        self._fresh = False
         self._heading = 0.0
         self._unseen_W: NDArray[np.float64] | None = None
         self._unseen_next_W: NDArray[np.float64] | None = None  # the path's, within reach
@@ -112,23 +119,20 @@ class PathFollower:
         """Follow ``path_W`` (N, 3) [m, world ENU] from its start; ``low_s`` are the arc
         lengths [m] along it where it passes closer to the map than the wanted clearance
         (flown at ``low_clearance_speed_m_s``); ``end_clearance_m`` is the clearance at its
-        end [m]: an end that close to rock is approached at half of it per second (between
+        end [m]: an end closer to rock than the wanted clearance and PX4's overshoot of a
+        stop (``_OVERSHOOT_M``) is approached at half of it per second (between
         ``_APPROACH_MIN_M_S`` and the low-clearance speed), so a lag cannot overshoot."""
         self.path_W = path_W
         self._s = arc_lengths(path_W)
         self._s_ref = 0.0
         self._s_proj = 0.0
+        self._fresh = True
         self._low_s = np.zeros(0) if low_s is None else np.sort(low_s)
         self._hold_s = None
-        self._approach_m_s = (
-            float(
-                np.clip(
-                    0.5 * end_clearance_m, _APPROACH_MIN_M_S, self.config.low_clearance_speed_m_s
-                )
-            )
-            if end_clearance_m < self.config.clearance_m
-            else None
-        )
+        cfg = self.config
+        slow = np.clip(0.5 * end_clearance_m, _APPROACH_MIN_M_S, cfg.low_clearance_speed_m_s)
+        near = end_clearance_m < cfg.clearance_m + _OVERSHOOT_M
+        self._approach_m_s = float(slow) if near else None
 
     def clear(self) -> None:
         """No path (until one is set)."""
@@ -147,8 +151,9 @@ class PathFollower:
         self._v_ref = 0.0
 
     def rest_of_path(self, position_W: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The path from ``position_W`` on: the points past the vehicle's projection."""
-        i = int(np.searchsorted(self._s, self._s_proj, side="right"))
+        """The path from ``position_W`` on: the points past the vehicle's projection (the
+        end, at least: past it, the vehicle overshot)."""
+        i = min(int(np.searchsorted(self._s, self._s_proj, side="right")), len(self._s) - 1)
         return np.vstack([position_W, self.path_W[i:]])
 
     def _point_at(self, s: float) -> NDArray[np.float64]:
@@ -180,9 +185,13 @@ class PathFollower:
         if self._hold_s is not None:
             limit = min(limit, math.sqrt(2.0 * a * max(self._hold_s - self._s_ref, 0.0)))
         if self.is_narrow:  # only as fast as the seen-free path ahead allows stopping
-            seen = self._seen_free_ahead_m()
+            offsets = np.arange(0.0, cfg.look_ahead_m + 1e-9, 0.5 * cfg.map_resolution_m)
+            view = seen_ahead(self.map, cfg, offsets, *self._samples(self._s_proj + offsets))
+            self._unseen_W, self._unseen_next_W, seen = view.unseen_W, view.next_W, view.free_m
             limit = min(limit, max(cfg.crawl_speed_m_s, math.sqrt(2.0 * a * max(seen - 0.5, 0.0))))
-            if self._unseen_next_W is not None and not self._in_view(position_W, yaw_rad):
+            hfov = self.sensor.intrinsics.hfov_rad
+            nxt = self._unseen_next_W
+            if nxt is not None and not in_view(nxt, position_W, yaw_rad, hfov):
                 limit = 0.0  # the path just ahead is unseen and out of view: turn to it first
             if self._gate is not None:  # stop short of an opening not looked at
                 assert self._look is not None
@@ -197,12 +206,15 @@ class PathFollower:
                 assert self._blind_look is not None
                 short = s_blind - self._blind_look.config.stop_short_m - self._s_ref
                 limit = min(limit, math.sqrt(2.0 * a * max(short, 0.0)))
-        # the sensor must look where the vehicle goes
+        # the sensor must look where the vehicle goes: a wide one stops to turn when it
+        # does not see that way (but for the last _HEADING_M: the heading stays put there)
         heading = self._tangent(self._s_ref)
-        if float(np.linalg.norm(heading[:2])) > 0.2:
-            error = abs(_wrap(math.atan2(heading[1], heading[0]) - yaw_rad))
+        if float(np.linalg.norm(heading[:2])) > 0.2 and to_end > _HEADING_M:
+            error = abs(float(wrap_rad(math.atan2(heading[1], heading[0]) - yaw_rad)))
             if self.is_narrow:  # the sweep looks that far to either side anyway
                 error = max(0.0, error - math.radians(cfg.scan_amplitude_deg))
+            elif error > 0.5 * self.sensor.intrinsics.hfov_rad:
+                return 0.0
             limit *= max(0.15, math.cos(min(error, math.pi / 2)))
         return limit
 
@@ -215,41 +227,19 @@ class PathFollower:
         for at in ahead[ahead <= max(2.0, self._s[-1] - self._s_ref) + 1e-9]:
             look = self._point_at(self._s_ref + float(at)) - position_W
             if float(np.linalg.norm(look[:2])) > _HEADING_M:
-                return math.atan2(look[1], look[0])
+                return self._keeping_in_view(math.atan2(look[1], look[0]))
         return self._heading
 
-    def _seen_free_ahead_m(self) -> float:
-        """Path length from the vehicle to the first point of the path, or of the sides of
-        its tube, the map has not seen free (up to ``look_ahead_m``); also remembers where
-        that point is (the sensor turns to it)."""
-        cfg = self.config
-        offsets = np.arange(0.0, cfg.look_ahead_m + 1e-9, 0.5 * cfg.map_resolution_m)
-        points, tangents = self._samples(self._s_proj + offsets)
-        across = np.column_stack([-tangents[:, 1], tangents[:, 0], np.zeros(len(offsets))])
-        across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-6)
-        side = cfg.vehicle_radius_m + 0.5 * cfg.clearance_m  # the tube's sides, seen too
-        probes = np.stack([points, points + side * across, points - side * across], axis=1)
-        unseen = self.map.is_unseen(probes.reshape(-1, 3)).reshape(-1, 3)
-        unknown = np.any(unseen, axis=1)
-        reach = (offsets >= _TURN_FIRST_FROM_M) & (offsets <= _TURN_FIRST_M)
-        near = np.flatnonzero(unseen[:, 0] & reach)
-        self._unseen_next_W = points[near[0]] if len(near) else None
-        if not np.any(unknown):
-            self._unseen_W = None
-            return cfg.look_ahead_m
-        i = int(np.argmax(unknown))
-        self._unseen_W = probes[i, int(np.argmax(unseen[i]))]
-        return float(offsets[i])
-
-    def _in_view(self, position_W: NDArray[np.float64], yaw_rad: float) -> bool:
-        """Is the unseen path point just ahead within the sensor's horizontal view (or
-        straight above or below the vehicle, where turning does not help)?"""
-        assert self._unseen_next_W is not None
-        to = self._unseen_next_W - position_W
-        if float(np.linalg.norm(to[:2])) < _TURN_FIRST_FROM_M:
-            return True
-        half_rad = 0.5 * self.sensor.intrinsics.hfov_rad
-        return abs(_wrap(math.atan2(to[1], to[0]) - yaw_rad)) <= half_rad
+    def _keeping_in_view(self, heading_rad: float) -> float:
+        """``heading_rad``, or as near it as keeps the way the vehicle goes now (the path's
+        tangent) in the sensor's horizontal view: round a pillar, the path 2 m on is behind
+        it, and looking there the vehicle would move blind into its unseen side."""
+        tangent = self._tangent(self._s_ref)
+        if self.is_narrow or float(np.linalg.norm(tangent[:2])) < 0.2:
+            return heading_rad
+        going = math.atan2(tangent[1], tangent[0])
+        room = max(0.5 * self.sensor.intrinsics.hfov_rad - _VIEW_MARGIN_RAD, 0.0)
+        return going + float(np.clip(wrap_rad(heading_rad - going), -room, room))
 
     def _ahead(self, from_m: float, to_m: float) -> NDArray[np.float64]:
         """Arc lengths from ``from_m`` to ``to_m`` ahead of the vehicle's projection, every
@@ -300,7 +290,7 @@ class PathFollower:
         sweep = math.radians(cfg.scan_amplitude_deg) * math.sin(
             2.0 * math.pi * now_s / cfg.scan_period_s
         )
-        return _wrap(heading_rad + sweep)
+        return float(wrap_rad(heading_rad + sweep))
 
     def follow(
         self,
@@ -325,7 +315,15 @@ class PathFollower:
         self._s_ref = max(self._s_ref, self._s_proj)
         self._gate = self._next_gate(geometry) if self.is_narrow else None
         self._blind = self._next_blind(position_W) if self._blind_look is not None else None
+        if self._fresh:  # a new path runs on only as fast as the vehicle already goes its way
+            along = float(velocity_W @ self._tangent(self._s_proj))
+            self._v_ref, self._fresh = min(self._v_ref, max(along, 0.0)), False
         limit = self._speed_limit(position_W, yaw_rad)
+        if geometry is not None:  # stop short of rock the way it goes (or the path goes)
+            speed = float(np.linalg.norm(velocity_W))
+            way = velocity_W / speed if speed > _MOVING_M_S else self._tangent(self._s_ref)
+            stop = stopping_limit_m_s(geometry, position_W, way, cfg, self.cruise_speed_m_s)
+            limit = min(limit, stop)
         self._v_ref = min(limit, self._v_ref + cfg.accel_m_s2 * dt_s)
         end = (
             self._s[-1]
@@ -336,7 +334,13 @@ class PathFollower:
         # short near the end of the path and where it is slow past rock, not to overshoot
         lead = min(cfg.lead_m, max(_MIN_LEAD_M, self._v_ref * _LEAD_S))
         self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + lead, end)
-        if end - self._s_proj <= _MIN_LEAD_M:  # the last of it (> _END_SHORT_M): hold the end
+        # the last of it, or slow near an end clear of rock: hold the end (PX4 and the
+        # position assist then close the whole error, along the path too: PX4's drift
+        # stalls a slow approach; one close to rock stays slow)
+        to_end = end - self._s_proj
+        slow = float(np.linalg.norm(velocity_W)) < _HOLD_SLOW_M_S and self._approach_m_s is None
+        holding = to_end <= _MIN_LEAD_M or (to_end <= _HOLD_END_M and slow)
+        if holding:
             self._s_ref = end
         target = self._point_at(self._s_ref)
         if (
@@ -364,8 +368,7 @@ class PathFollower:
             self._blind = None
             if self._backoff is not None:
                 return self._backing_off(now_s, position_W, plan)
-        tangent = self._tangent(self._s_ref)
-        velocity = self._v_ref * tangent
+        velocity = np.zeros(3) if holding else self._v_ref * self._tangent(self._s_ref)
         self._heading = self._heading_along(position_W)
         yaw = self.scan(now_s, self._heading)
         unseen = self._unseen_next_W if self._unseen_next_W is not None else self._unseen_W
@@ -406,7 +409,3 @@ class PathFollower:
         if float(np.linalg.norm(to_blind[:2])) > 0.3:
             self._heading = math.atan2(to_blind[1], to_blind[0])
         return Command(target, velocity, self._heading, True, plan)
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi

@@ -12,7 +12,8 @@ for them should not cost a full fallback each).  When the map puts the goal clos
 obstacle than the floor allows (voxels coarser than a photo stand-off), the job flies to
 the closest point that keeps the floor instead, and says so.  A goal closer to a surface
 than the wanted clearance is approached along the surface normal: the last leg runs
-straight in from where the wanted clearance holds.
+straight in from where the wanted clearance holds; a start closer than that (PX4 drifts,
+rock is mapped late) leaves the same way, straight out along the normal first.
 """
 
 from __future__ import annotations
@@ -111,8 +112,8 @@ def plan_snapshot(snap: Snapshot) -> JobResult:
     d_start = geometry.nearest_distance(problem.start_W) - radius
     levels = clearance_levels(wanted, snap.floor_m)
     outcome: PlanOutcome | None = None
-    tries = [i for i, c in enumerate(levels) if d_start >= c or i == len(levels) - 1]
-    for k, i in enumerate(tries):  # levels the start keeps, and the floor
+    tries = range(len(levels))
+    for k, i in enumerate(tries):  # a start closer than a level leaves along the normal
         cheap = 0 < i < len(levels) - 1  # the wanted clearance and the floor get the full budget
         full_left = sum(1 for j in tries[k:] if j in (0, len(levels) - 1))
         left_s = snap.budget_s - (time.perf_counter() - t0)
@@ -179,13 +180,26 @@ def _plan_level(
     if cheap:
         ompl = replace(snap.around.ompl, time_limit_s=run_s)
         planner = replace(planner, fallback_restarts=1, ompl=ompl)
-    approach = _approach_point(problem, clearance_m, snap.floor_m)
-    leg = problem if approach is None else replace(problem, goal_W=approach)
+    departure = _out_along_normal(problem, problem.start_W, clearance_m, snap.floor_m)
+    approach = _out_along_normal(problem, problem.goal_W, clearance_m, snap.floor_m)
+    leg = replace(
+        problem,
+        start_W=problem.start_W if departure is None else departure,
+        goal_W=problem.goal_W if approach is None else approach,
+    )
     outcome = _plan(snap, leg, flat, planner)
-    if approach is None or not outcome.is_success:
+    if not outcome.is_success or (departure is None and approach is None):
         return outcome
-    path = np.vstack([outcome.result.path_W, problem.goal_W])
-    return replace(outcome, result=replace(outcome.result, path_W=path))
+    path, reason = outcome.result.path_W, outcome.result.reason
+    if departure is not None:
+        path = np.vstack([problem.start_W, path])
+        gap = problem.geometry.nearest_distance(problem.start_W) - problem.vehicle_radius_m
+        reason = (
+            f"the start is {max(gap, 0.0):.2f} m from an obstacle (beyond the vehicle radius): "
+            f"leaving straight away from it to where {clearance_m:.2f} m holds"
+        )
+    path = path if approach is None else np.vstack([path, problem.goal_W])
+    return replace(outcome, result=replace(outcome.result, path_W=path, reason=reason))
 
 
 def _plan(
@@ -241,28 +255,29 @@ def _reachable_goal(problem: BoxProblem, floor_m: float) -> tuple[NDArray[np.flo
     )
 
 
-def _approach_point(
-    problem: BoxProblem, clearance_m: float, floor_m: float
+def _out_along_normal(
+    problem: BoxProblem, point_W: NDArray[np.float64], clearance_m: float, floor_m: float
 ) -> NDArray[np.float64] | None:
-    """Where the straight final approach to a goal closer to a surface than ``clearance_m``
-    starts: out along the surface normal to where that clearance holds, if the leg from
-    there keeps the floor; None when the goal keeps the clearance (or no such point)."""
-    geometry, goal, radius = problem.geometry, problem.goal_W, problem.vehicle_radius_m
-    d_goal = geometry.nearest_distance(goal)
-    if d_goal >= radius + clearance_m:
+    """Out from ``point_W`` (closer to a surface than ``clearance_m``) along the surface
+    normal to where that clearance holds, if the straight leg between them keeps the floor
+    (or, from a point below it, never comes closer); None when ``point_W`` keeps the
+    clearance (or there is no such point within 2 m)."""
+    geometry, radius = problem.geometry, problem.vehicle_radius_m
+    d_point = geometry.nearest_distance(point_W)
+    if d_point >= radius + clearance_m:
         return None
-    normal = away_from_boxes(geometry, goal)
+    normal = away_from_boxes(geometry, point_W)
     if normal is None:
         return None
-    for out_m in np.arange(radius + clearance_m - d_goal + 0.1, 2.0 + 1e-9, 0.1):
-        point = goal + out_m * normal
+    for out_m in np.arange(radius + clearance_m - d_point + 0.1, 2.0 + 1e-9, 0.1):
+        point = point_W + out_m * normal
         if np.any(point < problem.bounds_min_W + radius + clearance_m) or np.any(
             point > problem.bounds_max_W - radius - clearance_m
         ):
             return None
         if geometry.nearest_distance(point) >= radius + clearance_m:
-            leg = sample_path(np.vstack([point, goal]), 0.05)
-            ok = np.min(geometry.signed_distance(leg)) >= min(radius + floor_m, d_goal) - 1e-6
+            leg = sample_path(np.vstack([point, point_W]), 0.05)
+            ok = np.min(geometry.signed_distance(leg)) >= min(radius + floor_m, d_point) - 1e-6
             return point if ok else None
     return None
 

@@ -36,6 +36,7 @@ from outcrop.planning.result import PlanStatus
 __all__ = ["Replanner"]
 
 _LOW_STEP_M = 0.1  # spacing of the path samples checked for low clearance
+_CLOSER_M = 0.02  # a path leaving rock may come this much closer (the samples' spacing)
 _SAME_WAY_M, _SAME_WAY_STEP_M = 2.0, 0.25  # a path farther from the current one is another way
 _BUDGET_SHARE = 0.8  # of the deadline, what a plan's OMPL runs may take: it ends in time
 
@@ -139,7 +140,12 @@ class Replanner:
         if len(rest) < 2:
             return None
         need = self.config.vehicle_radius_m + self.path_clearance_m - self.planner.tolerance_m
-        clear = self.problem.geometry.segments_clear(rest, max(need, 0.0))
+        geometry = self.problem.geometry
+        clear = geometry.segments_clear(rest, max(need, 0.0))
+        if not clear[0]:  # from a vehicle closer than that: blocked if it comes closer still
+            leg = sample_path(rest[:2], _LOW_STEP_M)
+            gap = geometry.nearest_distance(rest[0]) - _CLOSER_M
+            clear[0] = bool(np.min(geometry.signed_distance(leg)) >= gap)
         if np.all(clear):
             return None
         return float(arc_lengths(rest)[int(np.argmin(clear))])
@@ -306,7 +312,8 @@ class Replanner:
         low = clearance < self.clearance_m - self.planner.tolerance_m
         self._follower.set_path(path_W, arc_lengths(points)[low], float(clearance[-1]))
         # the path keeps its clearance within the planner's tolerance, but for the
-        # approach to a goal closer to rock than that
-        self.path_clearance_m = max(0.0, min(clearance_m, float(clearance[-1])))
+        # departure from a start and the approach to a goal closer to rock than that
+        ends = min(float(clearance[0]), float(clearance[-1]))
+        self.path_clearance_m = max(0.0, min(clearance_m, ends))
         self._block_m = None
         return self.path_clearance_m

@@ -30,6 +30,7 @@ from outcrop.flight.flight_config import ON_INTERRUPT, FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.landing import end_flight
 from outcrop.flight.mission import Mission
+from outcrop.flight.position_assist import assisted_velocity
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
 from outcrop.flight.strategy import Command, PlanEvent, Strategy
 from outcrop.flight.supervisor import Supervisor, Verdict
@@ -235,9 +236,11 @@ class _Run:
                 r.status, r.reason, r.time_s = "FAILSAFE", self.supervisor.cause, now - t_start
                 await self._finish(clock, "rtl" if verdict == Verdict.RTL else "land", None)
                 return
-            await self.vehicle.set_position_velocity(
-                command.position_W, command.velocity_W, command.yaw_rad
-            )
+            velocity = assisted_velocity(
+                command.position_W, command.velocity_W, position, cfg.assist_gain_1_s,
+                cfg.assist_limit_m_s,
+            )  # fmt: skip
+            await self.vehicle.set_position_velocity(command.position_W, velocity, command.yaw_rad)
             sent = time.perf_counter()
             paced = nav.planning_wait_s - waited  # lock-step's wait for the planner: not work
             r.tick_ms.append((sent - tick_wall - paced - self.capture_s) * 1e3)
@@ -263,7 +266,10 @@ class _Run:
                 last = self.leg == len(self.legs) - 1
                 speed = float(np.linalg.norm(state.velocity_W))
                 settle_since = now if settle_since is None else settle_since
-                settled = speed < cfg.settle_speed_m_s or now - settle_since >= cfg.settle_s
+                near = nav.distance_to_goal(position) < 0.5 * cfg.goal_tolerance_m
+                settled = (
+                    near and speed < cfg.settle_speed_m_s
+                ) or now - settle_since >= cfg.settle_s
                 if last and settled:
                     r.status, r.time_s = "REACHED", now - t_start
                     r.reason = nav.goal_note

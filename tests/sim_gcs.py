@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from outcrop.flight.sim.dynamics import DynamicsConfig
 from outcrop.flight.sim.state import Px4Mode, SimVehicleConfig
 from outcrop.flight.sim.vehicle import SimVehicle
 
@@ -80,7 +81,13 @@ class Gcs:
         self.sock.close()
 
 
+CALM = DynamicsConfig(drift_std_xy_m_s=0.0, drift_std_z_m_s=0.0)
+"""A vehicle whose estimate does not drift: for tests of the emulator's modes and
+messages, which check where it went."""
+
+
 def make_lockstep(**overrides: Any) -> tuple[SimVehicle, Gcs]:
+    overrides.setdefault("dynamics", CALM)
     gcs = Gcs()
     signed_distance = overrides.pop("signed_distance", None)
     sim = SimVehicle(SimVehicleConfig(gcs_port=gcs.port, **overrides), signed_distance)

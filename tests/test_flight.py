@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
+from outcrop.flight.bench.flight_figures import KEPT_FRACTION, flown_to_planned
 from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
 from outcrop.flight.flight_config import FlightConfig
@@ -50,7 +51,11 @@ def test_flies_through_unknown_pillars_to_the_goal(pillars: Scene) -> None:
     result, sim = fly(pillars, Mission.to_goal(pillars.goal_W))
     assert result.status == "REACHED", result.reason
     assert sim.crash is None
-    assert result.min_clearance_m is not None and result.min_clearance_m >= 0.4
+    # PX4 drifts and lags: the flight keeps 0.8 × the clearance each path was planned with
+    # (the flight bench's measure), and never less than 0.8 × the floor
+    kept = flown_to_planned(result.track_true_clearance_m, result.track_clearance_m)
+    assert kept >= KEPT_FRACTION
+    assert result.min_clearance_m is not None and result.min_clearance_m >= 0.8 * 0.2
     assert result.replans >= 2  # the pillars come into view one after the other
     assert result.failsafes == []
     assert np.linalg.norm(result.track_W[-1] - pillars.goal_W) < 0.5
@@ -95,6 +100,7 @@ def test_depth_stopping_mid_flight_brakes_holds_and_resumes(pillars: Scene) -> N
     nav = navigator_for(pillars, sensor)
     depth = StallingDepth(sensor, [], after_x_m=5.0, silent_s=4.0)
     speeds: list[tuple[float, float]] = []
+    places: list[np.ndarray] = []
 
     async def run() -> tuple[FlightResult, SimVehicle]:
         from outcrop.flight.runner import fly_mission
@@ -109,7 +115,9 @@ def test_depth_stopping_mid_flight_brakes_holds_and_resumes(pillars: Scene) -> N
         vehicle = LockstepVehicle(sim)
 
         def hook(now_s: float) -> None:
-            speeds.append((now_s, float(np.linalg.norm(sim.snapshot().velocity_W))))
+            snap = sim.snapshot()
+            speeds.append((now_s, float(np.linalg.norm(snap.velocity_W))))
+            places.append(snap.position_W.copy())
 
         result = await fly_mission(
             vehicle,
@@ -137,9 +145,12 @@ def test_depth_stopping_mid_flight_brakes_holds_and_resumes(pillars: Scene) -> N
     delay = t_brake - depth.stalled_at_s
     assert 0.5 - sensor.period_s <= delay <= 0.5 + 0.05 + 1e-6
     assert 0.0 < brakes[0]["time_s"] < result.time_s
-    # holding: at rest within 1.5 s of the brake (2 m/s at 2.5 m/s^2 needs 0.8 s)
-    after = [v for t, v in speeds if t_brake + 1.5 <= t < depth.stalled_at_s + 4.0]
-    assert after and max(after) < 0.15
+    # holding: in place from 1.5 s after the brake (2 m/s at 2.5 m/s^2 needs 0.8 s), as far
+    # as PX4's drifting estimate lets it (held with the navigator's assist: p99 0.4 m; the
+    # velocity PX4 reports does not show the drift)
+    window = (t_brake + 1.5, depth.stalled_at_s + 4.0)
+    held = [p for (t, _), p in zip(speeds, places, strict=True) if window[0] <= t < window[1]]
+    assert held and max(float(np.linalg.norm(p - held[0])) for p in held) < 0.5
     assert any(e["kind"] == "RESUME" for e in result.failsafes)
     assert result.status == "REACHED", result.reason
 
@@ -171,4 +182,5 @@ def test_waypoints_with_return_home_in_open_space() -> None:
     for p in square:
         assert np.min(np.linalg.norm(track - p, axis=1)) < 0.5
     assert math.hypot(*sim.position_W[:2]) < 0.5  # landed back home
-    assert result.distance_m == pytest.approx(24.0, rel=0.15)
+    # PX4 overshoots the square's corners and its estimate wanders: a fifth more, no detour
+    assert result.distance_m == pytest.approx(24.0, rel=0.2)

@@ -12,6 +12,7 @@ from typing import TypeVar
 import numpy as np
 import pytest
 from loopback import free_udp_port, poll, wait_within
+from sim_gcs import CALM
 
 from outcrop.flight.sim.state import Px4Mode, SimVehicleConfig, SimVehicleStatus
 from outcrop.flight.sim.vehicle import SimVehicle
@@ -32,6 +33,7 @@ async def within(awaitable: Awaitable[T], timeout_s: float = 20.0) -> T:
 @asynccontextmanager
 async def sim_and_link(**config: object) -> AsyncIterator[tuple[SimVehicle, VehicleLink]]:
     port = free_udp_port()
+    config.setdefault("dynamics", CALM)
     with SimVehicle(SimVehicleConfig(gcs_port=port, **config)) as sim:  # type: ignore[arg-type]
         sim.start(time_scale=2.0)
         link = await within(VehicleLink.connect(f"udpin://127.0.0.1:{port}", timeout_s=10.0))

@@ -84,13 +84,15 @@ def test_a_new_obstacle_across_the_path_triggers_a_replan() -> None:
     assert cmd.plan is not None and cmd.plan.trigger == "blocked"
 
 
-def test_too_close_to_plan_backs_away() -> None:
+def test_too_close_to_rock_leaves_straight_away_from_it_first() -> None:
     nav = navigator()
     nav.fuse(wall_frame(0.5))  # the wall's face is 0.5 m ahead: closer than radius + clearance
     nav.set_goal([10.0, 0.0, 2.0])
     cmd = nav.update(0.0, HERE, np.zeros(3), 0.0, 0.05)
-    assert cmd.plan is not None and "backing away" in (cmd.plan.reason or "")
-    assert nav.path_W[-1][0] < HERE[0] - 0.2  # away from the wall, westward
+    assert cmd.plan is not None and "leaving straight away" in (cmd.plan.reason or "")
+    out = nav.path_W[1] - nav.path_W[0]
+    assert out[0] < -0.2 and np.allclose(out[1:], 0.0, atol=0.05)  # away from the wall, westward
+    assert cmd.velocity_W[0] < 0.0
 
 
 def test_a_narrow_sensor_sweeps_its_yaw_where_it_has_seen_the_way_ahead() -> None:

@@ -81,3 +81,41 @@ def test_on_a_steep_climb_the_sensor_looks_where_the_path_drifts_not_where_it_lo
     follower.set_path(np.array([START, START + [0.0, 0.0, 3.0]]))  # straight up: no heading
     command = follower.follow(0.0, START.copy(), np.zeros(3), 0.0, 0.05, NONE, None)
     assert abs(command.yaw_rad) < 1e-9  # keeps the one it had
+
+
+def wide_follower(path_W: np.ndarray) -> PathFollower:
+    sensor = DepthSensorConfig().sensor()
+    config = NavigatorConfig(vehicle_radius_m=0.35, clearance_m=0.5)
+    follower = PathFollower(config, sensor, 2.0, False, LiveMap(sensor, 0.1, False), None)
+    follower.set_path(path_W)
+    return follower
+
+
+def test_past_the_end_the_rest_of_the_path_still_leads_back_to_it() -> None:
+    end = START + [2.0, 0.0, 0.0]
+    follower = wide_follower(np.array([START, end]))
+    past = end + [0.4, 0.0, 0.0]  # PX4 overshot the end
+    follower.follow(0.0, past, np.zeros(3), 0.0, 0.05, NONE, None)
+    rest = follower.rest_of_path(past)
+    assert len(rest) == 2 and np.allclose(rest[-1], end)
+
+
+def test_slow_near_an_end_clear_of_rock_it_holds_the_end_itself() -> None:
+    end = START + [3.0, 0.0, 0.0]
+    follower = wide_follower(np.array([START, end]))
+    near = end - [0.45, 0.0, 0.0]  # PX4's drift stalls the vehicle short of the end
+    command = follower.follow(0.0, near, np.array([0.2, 0.0, 0.0]), 0.0, 0.05, NONE, None)
+    assert np.allclose(command.position_W, end) and np.allclose(command.velocity_W, 0.0)
+    moving = follower.follow(0.05, near, np.array([1.0, 0.0, 0.0]), 0.0, 0.05, NONE, None)
+    assert not np.allclose(moving.position_W, end)  # arriving fast: the reference slows it
+
+
+def test_a_new_path_against_the_motion_starts_from_rest() -> None:
+    follower = wide_follower(np.array([START, START + [10.0, 0.0, 0.0]]))
+    for tick in range(40):  # up to speed eastward
+        at = START + [0.1 * tick, 0.0, 0.0]
+        follower.follow(tick * 0.05, at, np.array([2.0, 0.0, 0.0]), 0.0, 0.05, NONE, None)
+    here = START + [4.0, 0.0, 0.0]
+    follower.set_path(np.array([here, here - [6.0, 0.0, 0.0]]))  # back west
+    command = follower.follow(2.0, here, np.array([2.0, 0.0, 0.0]), 0.0, 0.05, NONE, None)
+    assert float(np.linalg.norm(command.velocity_W)) <= 2.0 * 0.05 + 1e-9  # from rest

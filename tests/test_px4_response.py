@@ -11,8 +11,11 @@ import pytest
 
 from outcrop.flight.bench.px4_response import (
     COLUMNS,
+    MAX_TARGET_M,
+    RMS_TARGET_M,
     TICK_S,
     TRACES_DIR,
+    estimate_drift,
     read_trace,
     record_px4_response,
     run_response_bench,
@@ -58,7 +61,8 @@ def test_the_scripts_move_as_they_say() -> None:
 
 def _simulated_trace(script: Script, drift_W: np.ndarray) -> list[list[float]]:
     """What the embedded simulator (drifting by ``drift_W``) does on ``script``, as a trace."""
-    quad = PointMassQuad(DynamicsConfig(), position_W=np.array([0.0, 0.0, 5.0]), yaw_rad=0.0)
+    calm = DynamicsConfig(drift_std_xy_m_s=0.0, drift_std_z_m_s=0.0)
+    quad = PointMassQuad(calm, position_W=np.array([0.0, 0.0, 5.0]), yaw_rad=0.0)
     quad.drift_W = drift_W
     rows = []
     for k in range(round(script.duration_s / TICK_S) + 1):
@@ -108,6 +112,54 @@ def test_missing_traces_or_a_wrong_header_are_one_line_errors(
         read_trace(bad)
     assert main(["bench", "response", "--px4", str(tmp_path)]) == 2
     assert "not a PX4 SITL build folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("path", TRACES, ids=[p.stem for p in TRACES])
+def test_the_embedded_simulator_tracks_as_px4_sitl_did(path: Path) -> None:
+    errors = trace_errors(read_trace(path))
+    assert errors["rms_m"] <= RMS_TARGET_M
+    assert errors["max_m"] <= MAX_TARGET_M
+
+
+def test_the_embedded_simulator_drifts_no_less_than_px4_sitl_did() -> None:
+    drift = np.concatenate([estimate_drift(read_trace(p)) for p in TRACES])
+    config = DynamicsConfig()
+    measured_xy = float(np.sqrt(np.mean(drift[:, :2] ** 2)))
+    measured_z = float(np.sqrt(np.mean(drift[:, 2] ** 2)))
+    assert measured_xy > 0.05  # PX4's estimate does drift: the traces show it
+    assert config.drift_std_xy_m_s >= 0.9 * measured_xy
+    assert config.drift_std_z_m_s >= 0.9 * measured_z
+
+
+def test_a_five_metre_step_overshoots_as_px4s_velocity_integral_makes_it() -> None:
+    config = DynamicsConfig(drift_std_xy_m_s=0.0, drift_std_z_m_s=0.0)
+    quad = PointMassQuad(config, position_W=np.array([0.0, 0.0, 5.0]))
+    target = Setpoint(np.array([0.0, 5.0, 5.0]), np.zeros(3), np.pi / 2.0)
+    north = []
+    for _ in range(800):
+        quad.step(0.01, target, motors_on=True)
+        north.append(quad.position_W[1])
+    assert 5.1 < max(north) < 5.6  # PX4 SITL: 5.3 m, and 5.2 m 8 s after the step
+    assert north[-1] == pytest.approx(5.0, abs=0.25)
+    assert np.hypot(*quad.velocity_W[:2]) < 0.2
+
+
+def test_the_horizontal_speed_limit_keeps_the_way_to_the_set_point_first() -> None:
+    config = DynamicsConfig(max_speed_xy_m_s=1.0, drift_std_xy_m_s=0.0, drift_std_z_m_s=0.0)
+    quad = PointMassQuad(config, position_W=np.array([0.0, 0.0, 5.0]))
+    # far east of the set point, pushed north by the feed-forward: it goes back west first
+    setpoint = Setpoint(np.array([-10.0, 0.0, 5.0]), np.array([0.0, 3.0, 0.0]), 0.0)
+    for _ in range(1000):
+        quad.step(0.01, setpoint, motors_on=True)
+    assert quad.velocity_W[0] == pytest.approx(-1.0, abs=0.1)
+    assert abs(quad.velocity_W[1]) < 0.05
+
+
+def test_bad_gains_are_refused_by_name() -> None:
+    with pytest.raises(ValueError, match="tilt_time_constant_s must be finite and > 0"):
+        DynamicsConfig(tilt_time_constant_s=0.0)
+    with pytest.raises(ValueError, match="hover_thrust"):
+        DynamicsConfig(hover_thrust=0.05)
 
 
 @pytest.mark.skipif(

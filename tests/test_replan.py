@@ -104,13 +104,18 @@ def test_a_narrow_sensor_goes_around_a_low_block_not_over_it() -> None:
     assert np.min(np.abs(narrow[:, 1] - 2.5)) < 0.1 and np.max(np.abs(narrow[:, 1] - 2.5)) > 1.5
 
 
-def test_a_start_closer_than_the_floor_plans_only_a_way_out_to_where_the_floor_holds() -> None:
+def test_a_start_closer_than_the_floor_leaves_along_the_normal_then_goes_on() -> None:
     wall = wall_with_opening(2.4)
     start = [5.0 - RADIUS_M - 0.15, 1.0, 2.0]  # 0.15 m beyond the radius: below the 0.2 m floor
     job = plan_snapshot(snapshot(wall, start, [8.5, 3.0, 2.0]))
     path = job.outcome.result.path_W
-    assert job.outcome.is_success and job.clearance_m == 0.0  # planned with none: a way out
-    assert "below the clearance floor" in (job.outcome.result.reason or "")
-    assert np.linalg.norm(path[-1] - [8.5, 3.0, 2.0]) > 1.0  # it does not go on to the goal
-    gap = BoxGeometry(*wall, reach_m=2.0).signed_distance(sample_path(path, 0.02))
-    assert gap[-1] >= RADIUS_M + 0.2 and np.all(gap[:-1] < RADIUS_M + 0.2 + 0.03)
+    assert job.outcome.is_success and job.clearance_m == 0.5  # the wanted one, once out
+    assert "leaving straight away from it" in (job.outcome.result.reason or "")
+    np.testing.assert_allclose(path[-1], [8.5, 3.0, 2.0])  # on to the goal, through the opening
+    out = path[1] - path[0]
+    assert out[0] < -0.4 and np.allclose(out[1:], 0.0, atol=0.05)  # straight away from the wall
+    geometry = BoxGeometry(*wall, reach_m=2.0)
+    leg = geometry.signed_distance(sample_path(path[:2], 0.02))
+    assert np.all(np.diff(leg) >= -1e-6) and leg[-1] >= RADIUS_M + 0.5  # never closer on it
+    rest = geometry.signed_distance(sample_path(path[1:], 0.05))
+    assert np.min(rest) >= RADIUS_M + 0.5 - 0.05

@@ -9,6 +9,7 @@ from typing import Any, TypeVar
 import numpy as np
 import pytest
 from loopback import free_udp_port, poll, wait_within
+from sim_gcs import CALM
 
 from outcrop.flight.sim.state import Px4Mode, SimVehicleConfig, SimVehicleStatus
 from outcrop.flight.sim.vehicle import SimVehicle
@@ -41,7 +42,7 @@ def test_mavsdk_flies_the_sim_vehicle() -> None:
     port = free_udp_port()
 
     async def fly() -> None:
-        with SimVehicle(SimVehicleConfig(gcs_port=port)) as sim:
+        with SimVehicle(SimVehicleConfig(gcs_port=port, dynamics=CALM)) as sim:
             sim.start(time_scale=2.0)
             mavsdk_instance, system, _ = await connect(port)
             try:
@@ -125,7 +126,7 @@ def test_stopping_the_mavsdk_setpoint_stream_triggers_the_failsafe(how: str) -> 
     port = free_udp_port()
 
     async def fly() -> None:
-        with SimVehicle(SimVehicleConfig(gcs_port=port)) as sim:
+        with SimVehicle(SimVehicleConfig(gcs_port=port, dynamics=CALM)) as sim:
             sim.start(time_scale=2.0)
             mavsdk_instance, system, handle = await connect(port)
             try:

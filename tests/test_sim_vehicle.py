@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
-from sim_gcs import DT_S, make_lockstep, run_for, run_until, start_offboard, take_off
+from sim_gcs import CALM, DT_S, make_lockstep, run_for, run_until, start_offboard, take_off
 
 from outcrop.flight.sim.dynamics import DynamicsConfig
 from outcrop.flight.sim.state import (
@@ -99,8 +99,9 @@ def test_arming_rules() -> None:
         assert unknown == mavlink.MAV_RESULT_UNSUPPORTED
         # Return to launch from 4 m east: climbs to RTL_RETURN_ALT, comes home, lands.
         start_offboard(sim, gcs, lambda: gcs.setpoint_ned((0.0, 4.0, -2.0)))
-        run_for(sim, 4.0, lambda: gcs.setpoint_ned((0.0, 4.0, -2.0)))
-        assert sim.position_W[0] == pytest.approx(4.0, abs=0.1)
+        run_for(sim, 8.0, lambda: gcs.setpoint_ned((0.0, 4.0, -2.0)))
+        # PX4 overshoots a step and settles slowly (its velocity integral): as PX4 SITL
+        assert sim.position_W[0] == pytest.approx(4.0, abs=0.3)
         assert gcs.command(sim, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 0
         run_until(sim, lambda: not sim.armed, limit_s=40.0)
         np.testing.assert_allclose(sim.position_W, [0.0, 0.0, 0.0], atol=0.35)
@@ -117,7 +118,8 @@ def test_velocity_setpoint_and_yaw_follow_the_type_mask() -> None:
             gcs.setpoint_ned(velocity_ned=(1.0, 0.0, 0.0), yaw_deg=90.0)
 
         start_offboard(sim, gcs, north_at_1_m_s_facing_east)
-        run_for(sim, 3.0, north_at_1_m_s_facing_east)
+        run_for(sim, 20.0, north_at_1_m_s_facing_east)
+        # against drag, PX4's velocity integral takes seconds to close the last of it
         assert sim.dynamics.velocity_W == pytest.approx([0.0, 1.0, 0.0], abs=0.05)
         assert sim.dynamics.yaw_rad == pytest.approx(0.0, abs=1e-3)  # ENU yaw 0 = east
         assert abs(sim.position_W[0]) < 0.05
@@ -244,7 +246,7 @@ def position_target_enu(x_m: float, y_m: float, z_m: float) -> Any:
 
 
 def test_lockstep_without_link_arms_takes_off_and_flies_offboard() -> None:
-    with SimVehicle(SimVehicleConfig(gcs_port=0, link_enabled=False)) as sim:
+    with SimVehicle(SimVehicleConfig(gcs_port=0, link_enabled=False, dynamics=CALM)) as sim:
         with pytest.raises(RuntimeError, match="link is disabled"):
             _ = sim.local_address
         run_for(sim, 0.5)
@@ -258,11 +260,11 @@ def test_lockstep_without_link_arms_takes_off_and_flies_offboard() -> None:
         assert sim.deliver(target) is None
         assert sim.deliver(offboard) == mavlink.MAV_RESULT_ACCEPTED
         to_the_right: list[SimSnapshot] = []
-        run_for(sim, 6.0, lambda: (sim.deliver(target), to_the_right.append(sim.snapshot())))
+        run_for(sim, 10.0, lambda: (sim.deliver(target), to_the_right.append(sim.snapshot())))
         snap = sim.snapshot()
         assert snap.mode == Px4Mode.OFFBOARD and snap.armed and not snap.crashed
         assert snap.landed_state == LandedState.IN_AIR
-        np.testing.assert_allclose(snap.position_W, [3.0, 0.0, 2.5], atol=0.05)
+        np.testing.assert_allclose(snap.position_W, [3.0, 0.0, 2.5], atol=0.15)
         assert snap.time_s == pytest.approx(sim.time_s)
         assert 0.0 < snap.battery_pct < 100.0
         assert snap.yaw_rad == pytest.approx(math.pi / 2)  # facing north, as it booted
@@ -327,11 +329,11 @@ def test_spawn_point_is_home_in_the_world_frame() -> None:
         gcs.received.clear()
         run_for(sim, 0.2)
         position = [m for m in gcs.drain() if m.get_type() == "GLOBAL_POSITION_INT"][-1]
-        assert position.relative_alt == pytest.approx(3000, abs=100)
+        assert position.relative_alt == pytest.approx(3000, abs=250)  # as PX4: a little over
         away_ned = (1.0, 9.0, -3.0)  # ENU (9, 1, 3)
         start_offboard(sim, gcs, lambda: gcs.setpoint_ned(away_ned))
-        run_for(sim, 5.0, lambda: gcs.setpoint_ned(away_ned))
-        np.testing.assert_allclose(sim.position_W, [9.0, 1.0, 3.0], atol=0.1)
+        run_for(sim, 9.0, lambda: gcs.setpoint_ned(away_ned))
+        np.testing.assert_allclose(sim.position_W, [9.0, 1.0, 3.0], atol=0.3)  # PX4 settles slowly
         assert gcs.command(sim, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 0
         run_until(sim, lambda: not sim.armed, limit_s=60.0)
         np.testing.assert_allclose(sim.position_W, [5.0, -3.0, 0.0], atol=0.35)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -116,7 +116,7 @@ def replay_embedded(
     up = np.array([0.0, 0.0, TAKEOFF_M])  # the simulator's ground is at z = 0
     drift = estimate_drift(trace)
     quad = PointMassQuad(
-        config or DynamicsConfig(),
+        replace(config or DynamicsConfig(), drift_std_xy_m_s=0.0, drift_std_z_m_s=0.0),
         position_W=trace.position[0] + up,
         velocity_W=trace.velocity[0].copy(),
         yaw_rad=float(trace.yaw[0]),

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -90,7 +91,11 @@ class Px4Model:
             "COM_OF_LOSS_T": config.offboard_loss_timeout_s,
             "COM_DISARM_LAND": config.disarm_after_land_s,
             "COM_DISARM_PRFLT": config.disarm_preflight_s,
+            "MPC_TKO_SPEED": 1.5,
+            "MPC_Z_V_AUTO_UP": 3.0,
+            "MPC_XY_CRUISE": 5.0,
         }
+        self._glide: _Glide | None = None  # the set point of an auto mode's climb or return
         self._setpoint: Setpoint | None = None
         self._offboard_sp: Setpoint | None = None
         self._last_offboard_sp_s = -math.inf
@@ -170,7 +175,11 @@ class Px4Model:
             )
             self._set_mode(Px4Mode.AUTO_TAKEOFF)
             x, y, _ = self.dynamics.position_W
-            self._setpoint = Setpoint(np.array([x, y, altitude_m]), None, self.dynamics.yaw_rad)
+            self._glide = _Glide(
+                self.dynamics.position_W.copy(), np.array([x, y, altitude_m]),
+                self.params["MPC_TKO_SPEED"], self.time_s,
+            )  # fmt: skip
+            self._setpoint = self._glide.setpoint(self.time_s, self.dynamics.yaw_rad)
             return accepted
         if command == mavlink.MAV_CMD_NAV_LAND:
             if self.crash is not None:
@@ -247,6 +256,7 @@ class Px4Model:
             self._rtl_phase = "climb"
         elif mode == Px4Mode.OFFBOARD:
             self._setpoint = self._offboard_sp
+        self._glide = None
 
     def _offboard_setpoint(self, setpoint: Setpoint | None) -> None:
         """A decoded offboard set point arrived (None: one PX4 ignores)."""
@@ -305,9 +315,10 @@ class Px4Model:
                 self._set_mode(Px4Mode.AUTO_LAND)
                 self.failsafes.append(FailsafeEvent(now, "OFFBOARD_LOSS_LAND"))
                 self._statustext(mavlink.MAV_SEVERITY_WARNING, "Failsafe: landing")
-        elif self.mode == Px4Mode.AUTO_TAKEOFF and self._setpoint is not None:
-            target = self._setpoint.position_W
-            if target is not None and abs(z - target[2]) < 0.1:
+        elif self.mode == Px4Mode.AUTO_TAKEOFF and self._glide is not None:
+            self._setpoint = self._glide.setpoint(now, dyn.yaw_rad)
+            target = self._glide.target_W
+            if abs(z - target[2]) < 0.1 and abs(dyn.velocity_W[2]) < 0.5:
                 self._set_mode(Px4Mode.AUTO_LOITER)
                 self._setpoint = Setpoint(target, None, dyn.yaw_rad)  # hold the take-off point
         elif self.mode == Px4Mode.AUTO_LAND:
@@ -316,16 +327,27 @@ class Px4Model:
             self._update_rtl(x, y, z)
 
     def _update_rtl(self, x: float, y: float, z: float) -> None:
-        yaw = self.dynamics.yaw_rad
+        yaw, now = self.dynamics.yaw_rad, self.time_s
         return_alt_m = max(z, self.params["RTL_RETURN_ALT"])
         if self._rtl_phase == "climb":
-            self._setpoint = Setpoint(np.array([x, y, return_alt_m]), None, yaw)
+            if self._glide is None:
+                self._glide = _Glide(
+                    self.dynamics.position_W.copy(), np.array([x, y, return_alt_m]),
+                    self.params["MPC_Z_V_AUTO_UP"], now,
+                )  # fmt: skip
+            self._setpoint = self._glide.setpoint(now, yaw)
             if z >= self.params["RTL_RETURN_ALT"] - 0.2:
                 self._rtl_phase = "return"
                 self._rtl_alt_m = return_alt_m
+                self._glide = None
         if self._rtl_phase == "return":
             home_x, home_y, _ = self.home_W
-            self._setpoint = Setpoint(np.array([home_x, home_y, self._rtl_alt_m]), None, yaw)
+            if self._glide is None:
+                self._glide = _Glide(
+                    np.array([x, y, self._rtl_alt_m]), np.array([home_x, home_y, self._rtl_alt_m]),
+                    self.params["MPC_XY_CRUISE"], now,
+                )  # fmt: skip
+            self._setpoint = self._glide.setpoint(now, yaw)
             if math.hypot(x - home_x, y - home_y) < 0.3:
                 self._rtl_phase = "land"
                 self._land_xy = (float(home_x), float(home_y))
@@ -346,6 +368,26 @@ class Px4Model:
             self._statustext(
                 mavlink.MAV_SEVERITY_CRITICAL, f"CRASH at ENU ({x:.1f}, {y:.1f}, {z:.1f})"
             )
+
+
+@dataclass(frozen=True)
+class _Glide:
+    """A set point moving from ``start_W`` to ``target_W`` at ``speed_m_s`` from ``t0_s``,
+    as PX4's auto modes fly (its trajectory, without the jerk limit)."""
+
+    start_W: NDArray[np.float64]
+    target_W: NDArray[np.float64]
+    speed_m_s: float
+    t0_s: float
+
+    def setpoint(self, now_s: float, yaw_rad: float) -> Setpoint:
+        way = self.target_W - self.start_W
+        length = float(np.linalg.norm(way))
+        done = min(self.speed_m_s * max(now_s - self.t0_s, 0.0), length)
+        if length < 1e-6 or done >= length:
+            return Setpoint(self.target_W.copy(), None, yaw_rad)
+        unit = way / length
+        return Setpoint(self.start_W + done * unit, self.speed_m_s * unit, yaw_rad)
 
 
 def _descend(x: float, y: float, speed_m_s: float, yaw_rad: float) -> Setpoint:
