@@ -164,8 +164,9 @@ class VehicleLink(MavsdkSession):
         """Disarm the motors (PX4 refuses in the air). Raises LinkError on refusal."""
         await self._request("disarm", self._action.disarm())
 
-    async def takeoff(self, altitude_m: float, timeout_s: float) -> None:
-        """Take off to ``altitude_m`` above home and wait until PX4 says it is done.
+    async def takeoff(self, altitude_m: float, timeout_s: float) -> bool:
+        """Take off to ``altitude_m`` above home and wait until PX4 says it is done; True
+        when PX4 ended it off that height (and the flight goes on from there).
 
         Parameters
         ----------
@@ -195,6 +196,7 @@ class VehicleLink(MavsdkSession):
             return watch.done(time.monotonic(), await self.telemetry())
 
         await self._wait_until(reached, timeout_s, f"take-off to {altitude_m:.2f} m")
+        return watch.off_height
 
     async def land(self, timeout_s: float) -> None:
         """Land where the vehicle is and wait until PX4 reports ON_GROUND."""

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from outcrop.flight.mission import SidestepConfig
+from outcrop.flight.ned import wrap_rad
 from outcrop.flight.strategy import Command
 from outcrop.perception.frame import DepthFrame, SensorModel
 
@@ -223,7 +224,7 @@ class SidestepNavigator:
             if abs(position_W[2] - self.goal_W[2]) < cfg.altitude_tolerance_m:
                 self._enter(Phase.TURN, position_W)
         elif self.phase == Phase.TURN:
-            error = abs(_wrap(self._bearing(position_W, yaw_rad) - yaw_rad))
+            error = abs(float(wrap_rad(self._bearing(position_W, yaw_rad) - yaw_rad)))
             if error < cfg.yaw_tolerance_rad:
                 self._enter(Phase.ADVANCE, position_W)
         elif self.phase == Phase.ADVANCE:
@@ -325,7 +326,3 @@ class SidestepNavigator:
         if float(np.linalg.norm(d)) < 0.5:
             return yaw_rad
         return math.atan2(d[1], d[0])
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi

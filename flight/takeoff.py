@@ -16,7 +16,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from outcrop.flight.vehicle import (
-    TAKEOFF_TOLERANCE_M,
     ClearanceProbe,
     LinkError,
     Vehicle,
@@ -67,15 +66,15 @@ async def take_off(
     await vehicle.arm()
     timeout = takeoff_timeout_s(altitude_m) if timeout_s is None else timeout_s
     try:
-        await vehicle.takeoff(altitude_m, timeout)
+        off_height = await vehicle.takeoff(altitude_m, timeout)
     except LinkError as exc:
         if exc.result not in LOST:
             with contextlib.suppress(LinkError):
                 await vehicle.land(land_timeout_s)
         raise
-    height = (await vehicle.telemetry()).relative_altitude_m
-    if abs(height - altitude_m) <= TAKEOFF_TOLERANCE_M:
+    if not off_height:
         return None
+    height = (await vehicle.telemetry()).relative_altitude_m
     return (
         f"PX4 ended its take-off at {height:.1f} m above home ({altitude_m:.1f} m asked "
         "for): flying on from there"

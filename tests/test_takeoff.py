@@ -3,9 +3,12 @@ a tolerance of the height asked for; and how long it may take."""
 
 from __future__ import annotations
 
+import asyncio
+
 import numpy as np
 import pytest
 
+from outcrop.flight.takeoff import take_off
 from outcrop.flight.vehicle import TakeoffWatch, VehicleTelemetry, takeoff_timeout_s
 
 
@@ -39,3 +42,26 @@ def test_a_take_off_px4_ended_off_the_height_is_done_once_the_vehicle_is_still()
 def test_the_take_off_timeout_grows_with_the_climb() -> None:
     assert takeoff_timeout_s(2.5) == pytest.approx(15.0)
     assert takeoff_timeout_s(15.0) > takeoff_timeout_s(7.0) > 20.0
+
+
+class EndedOff:
+    """A vehicle whose take-off PX4 ends at ``height_m`` (off the height asked for, or not:
+    ``off``)."""
+
+    def __init__(self, height_m: float, off: bool) -> None:
+        self.height_m, self.off = height_m, off
+
+    async def arm(self) -> None:
+        pass
+
+    async def takeoff(self, altitude_m: float, timeout_s: float) -> bool:
+        return self.off
+
+    async def telemetry(self) -> VehicleTelemetry:
+        return state("IN_AIR", "HOLD", self.height_m)
+
+
+def test_take_off_says_when_px4_ended_it_off_the_height_as_the_vehicle_reports() -> None:
+    line = asyncio.run(take_off(EndedOff(3.4, True), 2.5, None, 30.0))  # type: ignore[arg-type]
+    assert line is not None and "3.4 m above home" in line and "2.5 m asked" in line
+    assert asyncio.run(take_off(EndedOff(2.6, False), 2.5, None, 30.0)) is None  # type: ignore[arg-type]

@@ -133,13 +133,14 @@ class LockstepVehicle:
     async def disarm(self) -> None:
         self._command("disarm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
 
-    async def takeoff(self, altitude_m: float, timeout_s: float) -> None:
+    async def takeoff(self, altitude_m: float, timeout_s: float) -> bool:
         amsl = self.sim.config.home_alt_amsl_m + altitude_m
         nan = math.nan
         self._command("takeoff", mavlink.MAV_CMD_NAV_TAKEOFF, nan, 0, 0, nan, nan, nan, amsl)
 
         watch = TakeoffWatch(altitude_m)
         await self._wait(f"take-off to {altitude_m:.2f} m", timeout_s, lambda: self._done(watch))
+        return watch.off_height
 
     def _done(self, watch: TakeoffWatch) -> bool:
         return watch.done(self.sim.time_s, self._telemetry())
