@@ -112,15 +112,15 @@ def plan_snapshot(snap: Snapshot) -> JobResult:
     d_start = geometry.nearest_distance(problem.start_W) - radius
     levels = clearance_levels(wanted, snap.floor_m)
     outcome: PlanOutcome | None = None
-    tries = range(len(levels))
-    for k, i in enumerate(tries):  # a start closer than a level leaves along the normal
-        cheap = 0 < i < len(levels) - 1  # the wanted clearance and the floor get the full budget
-        full_left = sum(1 for j in tries[k:] if j in (0, len(levels) - 1))
+    last = len(levels) - 1
+    for i, clearance in enumerate(levels):  # a start closer than a level leaves along the normal
+        cheap = 0 < i < last  # the wanted clearance and the floor get the full budget
+        full_left = 2 if i == 0 < last else 1  # full-budget levels left: this one, the floor
         left_s = snap.budget_s - (time.perf_counter() - t0)
-        budget = _ompl_budget(snap.planner, left_s / max(full_left, 1))
-        outcome = _plan_level(snap, problem, flat, float(levels[i]), cheap, budget)
+        budget = _ompl_budget(snap.planner, left_s / full_left)
+        outcome = _plan_level(snap, problem, flat, float(clearance), cheap, budget)
         if outcome.is_success:
-            return JobResult(problem, outcome, float(levels[i]), note, _ms(t0))
+            return JobResult(problem, outcome, float(clearance), note, _ms(t0))
     assert outcome is not None
     if outcome.result.status == PlanStatus.START_IN_COLLISION:
         # too close already (an obstacle seen late): plan with what clearance there is, but

@@ -19,9 +19,9 @@ from outcrop.flight.live_map import LiveMap
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.ned import wrap_rad
 
-__all__ = ["SeenAhead", "TURN_FIRST_FROM_M", "in_view", "seen_ahead"]
+__all__ = ["SeenAhead", "in_view", "seen_ahead"]
 
-TURN_FIRST_FROM_M, _TURN_FIRST_M = 0.3, 1.0  # unseen path this near is faced first
+_TURN_FIRST_FROM_M, _TURN_FIRST_M = 0.3, 1.0  # unseen path this near is faced first
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,7 @@ class SeenAhead:
     unseen_W: NDArray[np.float64] | None
     """That point (the sensor turns to it); None when all is seen."""
     next_W: NDArray[np.float64] | None
-    """The first unseen point of the path itself between ``TURN_FIRST_FROM_M`` and 1 m
+    """The first unseen point of the path itself between 0.3 and 1 m
     ahead (faced before the vehicle moves on); None when there is none."""
 
 
@@ -53,7 +53,7 @@ def seen_ahead(
     probes = np.stack([points_W, points_W + side * across, points_W - side * across], axis=1)
     unseen = live_map.is_unseen(probes.reshape(-1, 3)).reshape(-1, 3)
     unknown = np.any(unseen, axis=1)
-    reach = (offsets_m >= TURN_FIRST_FROM_M) & (offsets_m <= _TURN_FIRST_M)
+    reach = (offsets_m >= _TURN_FIRST_FROM_M) & (offsets_m <= _TURN_FIRST_M)
     near = np.flatnonzero(unseen[:, 0] & reach)
     next_W = points_W[near[0]] if len(near) else None
     if not np.any(unknown):
@@ -68,6 +68,6 @@ def in_view(
     """Is ``point_W`` within the horizontal view of a sensor at ``position_W`` looking along
     ``yaw_rad`` (or straight above or below it, where turning does not help)?"""
     to = point_W - position_W
-    if float(np.linalg.norm(to[:2])) < TURN_FIRST_FROM_M:
+    if float(np.linalg.norm(to[:2])) < _TURN_FIRST_FROM_M:
         return True
     return abs(float(wrap_rad(math.atan2(to[1], to[0]) - yaw_rad))) <= 0.5 * hfov_rad
