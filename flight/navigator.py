@@ -87,7 +87,10 @@ class Navigator:
         self.clearance_m = cfg.clearance_m + (
             cfg.narrow_extra_clearance_m if self.is_narrow else 0.0
         )
-        """The clearance planned with [m]: more for a narrow sensor, which sees obstacles late."""
+        """The clearance wanted round the vehicle's own moves (landing, looks, backing off)
+        and below which a path is flown slowly [m]: more for a narrow sensor, which sees
+        obstacles late.  Paths are planned with the user's plus a margin
+        (``Replanner.margin_m``) and said to keep the user's."""
         self.cruise_speed_m_s = (
             min(cfg.cruise_speed_m_s, cfg.narrow_speed_m_s)
             if self.is_narrow

@@ -65,6 +65,13 @@ class NavigatorConfig:
         path keeps even this, the goal is unreachable.  0 ≤ floor ≤ ``clearance_m``.
     low_clearance_speed_m_s : float
         Speed where the path passes closer to the map than ``clearance_m`` [m/s].
+    tracking_margin_m : float
+        Paths are planned with this much more clearance than they are said to keep (the
+        floor excepted): PX4 tracks a path within 0.1–0.3 m, and a planner's path grazes
+        its clearance wherever it turns round an obstacle [m].  Where the wanted
+        clearance plus the margin fits nowhere, the path keeps less, down to the floor
+        (``outcrop.flight.replan``).  A narrow sensor's ``narrow_extra_clearance_m`` is the
+        same kind of allowance: the larger of the two is planned with.  0: no margin.
     plan_deadline_s : float
         A plan not done this long after it was started is abandoned [s].
     unreachable_after_s : float
@@ -100,16 +107,20 @@ class NavigatorConfig:
     around_checks: int = 3000
     min_clearance_m: float = 0.2
     low_clearance_speed_m_s: float = 0.5
+    tracking_margin_m: float = 0.15
     plan_deadline_s: float = 1.0
     unreachable_after_s: float = 8.0
     pace_planning: bool = True
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
-            if name in ("min_clearance_m", "pace_planning"):
+            if name in ("min_clearance_m", "tracking_margin_m", "pace_planning"):
                 continue
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        margin = self.tracking_margin_m
+        if not (math.isfinite(margin) and margin >= 0.0):
+            raise ValueError(f"tracking_margin_m must be finite and >= 0, got {margin!r}")
         floor = self.min_clearance_m
         if not (math.isfinite(floor) and 0.0 <= floor <= self.clearance_m):
             raise ValueError(

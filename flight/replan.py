@@ -14,6 +14,11 @@ the closest point that keeps the floor instead, and says so.  A goal closer to a
 than the wanted clearance is approached along the surface normal: the last leg runs
 straight in from where the wanted clearance holds; a start closer than that (PX4 drifts,
 rock is mapped late) leaves the same way, straight out along the normal first.
+
+The tracking margin: each level is planned with ``margin_m`` more than the clearance the
+path is said to keep, down to the floor, which is planned as it is.  PX4 tracks a path
+within a few tenths of a metre (lag round corners, its estimate's drift), and a planner's
+path grazes its clearance wherever it turns round an obstacle.
 """
 
 from __future__ import annotations
@@ -74,6 +79,9 @@ class Snapshot:
     planner: PlannerConfig
     around: PlannerConfig
     floor_m: float
+    margin_m: float = 0.0
+    """Each level is planned with this much more clearance than the path is said to keep
+    (but the floor's): what PX4's tracking may take of it [m]."""
     budget_s: float = math.inf
     """Wall-clock time the job may take [s] (it bounds OMPL's runs; the grid and safe-zone
     stages are fast by construction)."""
@@ -82,7 +90,8 @@ class Snapshot:
 @dataclass(frozen=True)
 class JobResult:
     """A job's plan: the outcome (``problem`` as planned, with the goal it flew to), the
-    clearance the path was planned with, and why the goal was moved, if it was."""
+    clearance the path keeps (it was planned with ``Snapshot.margin_m`` more, but at the
+    floor), and why the goal was moved, if it was."""
 
     problem: BoxProblem
     outcome: PlanOutcome
@@ -110,7 +119,7 @@ def plan_snapshot(snap: Snapshot) -> JobResult:
     problem = replace(problem, goal_W=goal)
     flat = extruded(problem) if snap.narrow else None
     d_start = geometry.nearest_distance(problem.start_W) - radius
-    levels = clearance_levels(wanted, snap.floor_m)
+    levels = clearance_levels(wanted + snap.margin_m, snap.floor_m)
     outcome: PlanOutcome | None = None
     last = len(levels) - 1
     for i, clearance in enumerate(levels):  # a start closer than a level leaves along the normal
@@ -119,8 +128,9 @@ def plan_snapshot(snap: Snapshot) -> JobResult:
         left_s = snap.budget_s - (time.perf_counter() - t0)
         budget = _ompl_budget(snap.planner, left_s / full_left)
         outcome = _plan_level(snap, problem, flat, float(clearance), cheap, budget)
-        if outcome.is_success:
-            return JobResult(problem, outcome, float(clearance), note, _ms(t0))
+        if outcome.is_success:  # the clearance it keeps, with the margin to spare
+            kept = max(float(clearance) - snap.margin_m, snap.floor_m)
+            return JobResult(problem, outcome, kept, note, _ms(t0))
     assert outcome is not None
     if outcome.result.status == PlanStatus.START_IN_COLLISION:
         # too close already (an obstacle seen late): plan with what clearance there is, but

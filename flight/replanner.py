@@ -77,6 +77,10 @@ class Replanner:
         self.bounds_min_W, self.bounds_max_W = bounds_min_W, bounds_max_W
         self.clearance_m, self.floor_m, self.is_narrow = clearance_m, floor_m, is_narrow
         self.planner, self._around_planner = planner, around_planner
+        extra = config.narrow_extra_clearance_m if is_narrow else 0.0
+        self.margin_m = max(config.tracking_margin_m, extra)
+        """How much more clearance than the user's each path is planned with (a narrow
+        sensor's extra clearance is the same kind of allowance: the larger counts) [m]."""
         self.map, self._follower = live_map, follower
         self.worker: PlanWorker[JobResult] = PlanWorker(config.plan_deadline_s)
         self.goal_W: NDArray[np.float64] | None = None
@@ -185,9 +189,11 @@ class Replanner:
     def _submit(self, now_s: float, position_W: NDArray[np.float64], trigger: str) -> None:
         assert self.problem is not None and self.goal_W is not None
         problem = replace(self.problem, start_W=position_W.copy(), goal_W=self.goal_W)
+        wanted = self.config.clearance_m  # to keep; planned with the margin on top
         snap = Snapshot(
-            problem, self.is_narrow, self.planner, self._around_planner, self.floor_m,
-            _BUDGET_SHARE * self.config.plan_deadline_s,
+            problem, self.is_narrow, replace(self.planner, clearance_m=wanted),
+            replace(self._around_planner, clearance_m=wanted), self.floor_m,
+            margin_m=self.margin_m, budget_s=_BUDGET_SHARE * self.config.plan_deadline_s,
         )  # fmt: skip
         self._last_plan_s = now_s
         self._trigger, self._job_serial = trigger, self._goal_serial
@@ -243,10 +249,11 @@ class Replanner:
             self.failing_since_s = now_s  # no way on (or only backing away)
         if result.is_exact and not outcome.is_success and reason is None:
             reason = f"the path passes {outcome.metrics.min_clearance_m:.2f} m from the map"
-        if outcome.is_success and done.clearance_m < self.clearance_m - 1e-9 and reason is None:
+        wanted = self.config.clearance_m
+        if outcome.is_success and done.clearance_m < wanted - 1e-9 and reason is None:
             reason = (
-                f"no path keeps the wanted {self.clearance_m:g} m clearance: "
-                f"planned with {done.clearance_m:.2f} m"
+                f"no path keeps the wanted {wanted:g} m clearance: "
+                f"planned to keep {done.clearance_m:.2f} m"
             )
         return PlanEvent(
             now_s, problem.start_W.copy(), self.goal_W.copy(), path_W, result.status.value,

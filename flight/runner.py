@@ -374,7 +374,7 @@ class _Run:
         low = plan.clearance_m if plan.clearance_m < wanted - 0.01 else None
         if low is not None and (self.low_clearance_m is None or low < self.low_clearance_m - 0.05):
             self.result.low_clearance_legs += 1
-            cause = f"planned with {low:.2f} m, below the wanted {wanted:g} m: {plan.reason}"
+            cause = f"planned to keep {low:.2f} m, below the wanted {wanted:g} m: {plan.reason}"
             self._say(f"low clearance: {cause}")
             self._event(plan.time_s, "LOW_CLEARANCE", cause)
         if not math.isnan(plan.clearance_m):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, body_to_world
 from outcrop.flight.navigator import Navigator
@@ -150,3 +151,11 @@ def test_a_narrow_sensor_goes_round_at_the_height_from_start_to_goal() -> None:
         [[0.0], np.cumsum(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1))]
     )
     assert np.allclose(path[:, 2], 2.0 + horizontal / horizontal[-1])  # a straight climb
+
+
+def test_the_navigator_config_refuses_what_it_cannot_fly() -> None:
+    for bad in ({"tracking_margin_m": -0.1}, {"tracking_margin_m": math.nan},
+                {"min_clearance_m": 0.6}, {"cruise_speed_m_s": 0.0}):  # fmt: skip
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            NavigatorConfig(clearance_m=0.5, **bad)
+    assert NavigatorConfig(tracking_margin_m=0.0).tracking_margin_m == 0.0

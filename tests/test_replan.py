@@ -57,6 +57,24 @@ def test_an_opening_too_narrow_for_the_wanted_clearance_is_passed_at_a_lower_one
     assert wide.outcome.is_success and wide.clearance_m == 0.5  # where it fits, the wanted one
 
 
+def test_a_path_is_planned_with_the_tracking_margin_where_it_fits() -> None:
+    margin = 0.15
+    wide = replace(snapshot(wall_with_opening(2.4), [1.5, 2.0, 1.5], [8.5, 4.0, 2.5]),
+                   margin_m=margin)  # fmt: skip
+    job = plan_snapshot(wide)  # room for 0.5 + the margin: said to keep 0.5, planned with more
+    assert job.outcome.is_success and job.clearance_m == pytest.approx(0.5)
+    flown = wide.problem.geometry.signed_distance(sample_path(job.outcome.result.path_W, 0.02))
+    tolerance = wide.planner.tolerance_m
+    assert np.min(flown) - RADIUS_M >= 0.5 + margin - tolerance
+    # room for 0.5 but not with the margin: 0.5 is planned, a level less is said to be kept
+    snug = replace(snapshot(wall_with_opening(1.95), [1.5, 2.0, 1.5], [8.5, 4.0, 2.5]),
+                   margin_m=margin)  # fmt: skip
+    job = plan_snapshot(snug)
+    assert job.outcome.is_success and job.clearance_m == pytest.approx(0.5 - margin)
+    flown = snug.problem.geometry.signed_distance(sample_path(job.outcome.result.path_W, 0.02))
+    assert np.min(flown) - RADIUS_M >= 0.5 - tolerance
+
+
 def test_no_opening_at_all_fails_at_the_floor() -> None:
     closed = (np.array([[5.0, 0.0, 0.0]]), np.array([[5.4, 6.0, 4.0]]))
     snap = snapshot(closed, [1.5, 2.0, 1.5], [8.5, 4.0, 2.5])
