@@ -123,7 +123,7 @@ def plan_snapshot(snap: Snapshot) -> JobResult:
     outcome: PlanOutcome | None = None
     last = len(levels) - 1
     for i, clearance in enumerate(levels):  # a start closer than a level leaves along the normal
-        cheap = 0 < i < last  # the wanted clearance and the floor get the full budget
+        cheap = 0 < i < last  # the first level (wanted + margin) and the floor get the full budget
         full_left = 2 if i == 0 < last else 1  # full-budget levels left: this one, the floor
         left_s = snap.budget_s - (time.perf_counter() - t0)
         budget = _ompl_budget(snap.planner, left_s / full_left)

@@ -76,11 +76,14 @@ class Replanner:
         self.config = config
         self.bounds_min_W, self.bounds_max_W = bounds_min_W, bounds_max_W
         self.clearance_m, self.floor_m, self.is_narrow = clearance_m, floor_m, is_narrow
-        self.planner, self._around_planner = planner, around_planner
+        self.planner = planner
         extra = config.narrow_extra_clearance_m if is_narrow else 0.0
         self.margin_m = max(config.tracking_margin_m, extra)
         """How much more clearance than the user's each path is planned with (a narrow
         sensor's extra clearance is the same kind of allowance: the larger counts) [m]."""
+        # what a job keeps: the user's clearance (it plans with the margin on top)
+        self._job_planner = replace(planner, clearance_m=config.clearance_m)
+        self._job_around = replace(around_planner, clearance_m=config.clearance_m)
         self.map, self._follower = live_map, follower
         self.worker: PlanWorker[JobResult] = PlanWorker(config.plan_deadline_s)
         self.goal_W: NDArray[np.float64] | None = None
@@ -189,10 +192,8 @@ class Replanner:
     def _submit(self, now_s: float, position_W: NDArray[np.float64], trigger: str) -> None:
         assert self.problem is not None and self.goal_W is not None
         problem = replace(self.problem, start_W=position_W.copy(), goal_W=self.goal_W)
-        wanted = self.config.clearance_m  # to keep; planned with the margin on top
         snap = Snapshot(
-            problem, self.is_narrow, replace(self.planner, clearance_m=wanted),
-            replace(self._around_planner, clearance_m=wanted), self.floor_m,
+            problem, self.is_narrow, self._job_planner, self._job_around, self.floor_m,
             margin_m=self.margin_m, budget_s=_BUDGET_SHARE * self.config.plan_deadline_s,
         )  # fmt: skip
         self._last_plan_s = now_s
