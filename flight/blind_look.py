@@ -1,4 +1,4 @@
-"""Wide sensors: never descend steeply into space the camera has not seen.
+"""Wide sensors: never descend or climb steeply into space the camera has not seen.
 
 A forward camera sees ±α about the horizontal (the RealSense D435: 29°).  The planner takes
 unknown space for free (it has to, to explore), so close to a wall it plans paths that
@@ -13,15 +13,19 @@ new plan from there runs shallower, through space the camera has seen.  A blind 
 looked at once (``memory_m``); one that cannot be looked at (no room to back off, or
 looked at already) is flown at a crawl.
 
-Climbs are left alone: climbing in front of what it goes over, the camera sees that face
-rise with it, and backing off before every climb over an obstacle's unseen top (a pillar
-of a forest) doubled the time of a forest flight.  An overhang above a steep climb is
-therefore seen only when the climb levels out.
+Climbs likewise, but judged by what the camera has looked at rather than by the map's free
+voxels (``outcrop.flight.looked_at``): a steep climb whose top side (the vehicle's radius
+above the path) the camera has not had in view — under an overhang it climbs toward, seen
+from below at more than α — is a blind point too.  Above a forest's pillars the camera has
+looked from afar (no reading there is open sky, and nothing stood in the way), so climbing
+over them is no blind point: backing off before each such climb, judged by free voxels
+(which open sky never becomes), doubled the time of a forest flight.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +42,8 @@ _STEP_M = 0.1  # spacing of the back-off's shortening
 
 @dataclass(frozen=True)
 class BlindConfig:
-    """When and how a wide sensor backs off to look at space a steep descent runs into.
+    """When and how a wide sensor backs off to look at space a steep descent or climb runs
+    into.
 
     Attributes
     ----------
@@ -104,6 +109,8 @@ class BlindLook:
     ----------
     occupancy : OccupancyMap
         The live map (a wide sensor's free voxels are what it has seen).
+    is_looked_at : callable
+        (N, 3) points → (N,) bool: has the camera had them in view (a climb's top side)?
     bounds_min_W, bounds_max_W : (3,) metres
         The geofence.
     radius_m : float
@@ -118,6 +125,7 @@ class BlindLook:
     def __init__(
         self,
         occupancy: OccupancyMap,
+        is_looked_at: Callable[[NDArray[np.float64]], NDArray[np.bool_]],
         bounds_min_W: NDArray[np.float64],
         bounds_max_W: NDArray[np.float64],
         radius_m: float,
@@ -127,6 +135,7 @@ class BlindLook:
     ) -> None:
         self.config = cfg = config or BlindConfig()
         self.occupancy = occupancy
+        self.is_looked_at = is_looked_at
         self.bounds_min_W, self.bounds_max_W = bounds_min_W, bounds_max_W
         self.radius_m, self.keep_m = radius_m, keep_m
         edge = half_vfov_rad - math.radians(cfg.margin_deg)
@@ -138,9 +147,9 @@ class BlindLook:
         self.n_backoffs = 0
 
     def steep(self, tangents_W: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """Which directions (N, 3) descend more steeply than the view allows."""
+        """Which directions (N, 3) descend or climb more steeply than the view allows."""
         horizontal = np.linalg.norm(tangents_W[:, :2], axis=1)
-        return -tangents_W[:, 2] > self.tan_steep * horizontal
+        return np.abs(tangents_W[:, 2]) > self.tan_steep * horizontal
 
     def find_blind(
         self, points_W: NDArray[np.float64], tangents_W: NDArray[np.float64]
@@ -153,15 +162,19 @@ class BlindLook:
         steep = self.steep(tangents_W)
         if not np.any(steep):
             return None
-        lead = points_W - self.radius_m * np.eye(3)[2]  # the vehicle's underside
+        up = tangents_W[:, 2] > 0.0
+        lead = points_W + np.where(up, 1.0, -1.0)[:, None] * self.radius_m * np.eye(3)[2]
         inside = (lead[:, 2] > self.bounds_min_W[2]) & (lead[:, 2] < self.bounds_max_W[2])
         check = np.flatnonzero(steep & inside)
         if len(check) == 0:
             return None
-        unknown = self.occupancy.query(lead[check]) == int(Occupancy.UNKNOWN)
-        if not np.any(unknown):
+        blind = np.zeros(len(check), dtype=bool)  # a descent's underside unknown in the map,
+        down, climb = ~up[check], up[check]  # a climb's top side never in the camera's view
+        blind[down] = self.occupancy.query(lead[check[down]]) == int(Occupancy.UNKNOWN)
+        blind[climb] = ~self.is_looked_at(lead[check[climb]])
+        if not np.any(blind):
             return None
-        i = int(check[int(np.argmax(unknown))])
+        i = int(check[int(np.argmax(blind))])
         d = np.linalg.norm(self.looked_W - points_W[i], axis=1)
         return i, bool(len(d) and np.min(d) < self.config.memory_m)
 

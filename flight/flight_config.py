@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,7 +44,7 @@ class FlightConfig:
         Land at the last waypoint (else hover there).
     on_interrupt : str
         What an interrupted flight (Ctrl-C, SIGTERM) does once it has braked: ``"land"``
-        where it is (beside rock: at the nearest spot whose column down is clear),
+        (where ``outcrop.flight.landing`` takes it: a column clear and seen all the way down),
         ``"rtl"`` (PX4's return to launch) or ``"hold"`` (PX4 holds there).
     settle_speed_m_s, settle_s : float
         The last waypoint is reached once the vehicle, within half ``goal_tolerance_m`` of
@@ -53,6 +54,11 @@ class FlightConfig:
     assist_gain_1_s, assist_limit_m_s : float
         The navigator's own position gain on top of PX4's, across the direction of motion
         [1/s], and the most it adds to the velocity feed-forward [m/s]
+        (``outcrop.flight.position_assist``).
+    drift_tau_s, drift_limit_m_s : float
+        The estimate's drift (its position moving faster than its velocity says), low-passed
+        over ``drift_tau_s`` [s] (0: not estimated) and fed forward against (across the
+        motion; holding, all of it), up to ``drift_limit_m_s`` [m/s]
         (``outcrop.flight.position_assist``).
     """
 
@@ -68,9 +74,15 @@ class FlightConfig:
     settle_s: float = 3.0
     assist_gain_1_s: float = 1.5
     assist_limit_m_s: float = 0.5
+    drift_tau_s: float = 1.0
+    drift_limit_m_s: float = 0.8
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
 
     def __post_init__(self) -> None:
+        for name in ("assist_gain_1_s", "assist_limit_m_s", "drift_tau_s", "drift_limit_m_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
         if self.on_interrupt not in ON_INTERRUPT:
             raise ValueError(
                 f"on_interrupt: expected {', '.join(ON_INTERRUPT)}, got {self.on_interrupt!r}"

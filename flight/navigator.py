@@ -27,8 +27,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from outcrop.flight.blind_look import BlindConfig, BlindLook
 from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
-from outcrop.flight.landing import LAND_DRIFT_M, landing_spot
+from outcrop.flight.landing import LAND_DRIFT_M, LandingRoute, landing_route
 from outcrop.flight.live_map import LiveMap
+from outcrop.flight.looked_at import LookedAt
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.path_follower import PathFollower
 from outcrop.flight.replan import Snapshot, away_from_boxes, warm_up
@@ -106,6 +107,8 @@ class Navigator:
             ompl=replace(self.planner.ompl, max_checks=cfg.around_checks),
         )
         self.map = LiveMap(sensor, cfg.map_resolution_m, keeps_seen=self.is_narrow)
+        self.looked_at = LookedAt(sensor, self.map.occupancy)
+        """Where the sensor has looked (a landing goes down a column it has)."""
         self._look = (
             VerticalLook(
                 self.map.seen,
@@ -124,6 +127,7 @@ class Navigator:
             if self.is_narrow
             else BlindLook(
                 self.map.occupancy,
+                self.looked_at.is_looked_at,
                 self.bounds_min_W,
                 self.bounds_max_W,
                 radius_m=cfg.vehicle_radius_m,
@@ -156,6 +160,7 @@ class Navigator:
         """Fuse one frame into the live map (``outcrop.flight.live_map``)."""
         if self.map.fuse(frame):
             self._plans.map_changed = True
+        self.looked_at.add(frame.cam2world)
 
     @property
     def occupancy(self) -> OccupancyMap:
@@ -245,18 +250,21 @@ class Navigator:
         """The clearance the path being flown keeps from the map [m] (NaN: no path)."""
         return self._plans.path_clearance_m if len(self.path_W) >= 2 else math.nan
 
-    def landing_spot(self, position_W: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Where to land from ``position_W``: None (here) when the column below keeps the
-        wanted clearance from the map with room for PX4's drift in its landing mode, else
-        the nearest level spot whose column does (``outcrop.flight.landing``)."""
-        problem = self._plans.problem
-        if problem is None:
-            return None
+    def landing_route(
+        self, position_W: NDArray[np.float64], track_W: NDArray[np.float64]
+    ) -> LandingRoute:
+        """Where to land from ``position_W``, having flown ``track_W`` ((T, 3), oldest
+        first): down a column that keeps the wanted clearance from the map with room for
+        PX4's drift in its landing mode and that the sensor has looked at, here, level
+        nearby, or back along the track (``outcrop.flight.landing``)."""
+        here = np.asarray(position_W, dtype=np.float64)
         radius = self.config.vehicle_radius_m
-        return landing_spot(
-            problem.geometry, np.asarray(position_W, dtype=np.float64),
-            radius + self.clearance_m + LAND_DRIFT_M,
-            radius + self.floor_m, self.bounds_min_W, self.bounds_max_W,
+        need = radius + self.clearance_m + LAND_DRIFT_M
+        boxes = self.map.extractor.boxes()  # all of them: the track may go far back
+        geometry = BoxGeometry(boxes.lo_W, boxes.hi_W, reach_m=2.0 * need)
+        return landing_route(
+            geometry, here, need, radius + self.floor_m,
+            self.bounds_min_W, self.bounds_max_W, self.looked_at.is_looked_at, track_W,
         )  # fmt: skip
 
     def unreachable(self, now_s: float) -> str | None:

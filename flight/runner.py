@@ -28,9 +28,9 @@ from numpy.typing import NDArray
 
 from outcrop.flight.flight_config import ON_INTERRUPT, FlightConfig
 from outcrop.flight.flight_result import FlightResult
-from outcrop.flight.landing import end_flight
+from outcrop.flight.landing import SPEED_M_S, LandingRoute, end_flight
 from outcrop.flight.mission import Mission
-from outcrop.flight.position_assist import assisted_velocity
+from outcrop.flight.position_assist import PositionAssist
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
 from outcrop.flight.strategy import Command, PlanEvent, Strategy
 from outcrop.flight.supervisor import Supervisor, Verdict
@@ -118,6 +118,9 @@ class _Run:
         self.clearance_probe, self.crash_probe = clearance_probe, crash_probe
         self.progress, self.tick_hook, self.interrupt = progress, tick_hook, interrupt
         self.supervisor = Supervisor(navigator.bounds_min_W, navigator.bounds_max_W, cfg.supervisor)
+        self.assist = PositionAssist(
+            cfg.assist_gain_1_s, cfg.assist_limit_m_s, cfg.drift_tau_s, cfg.drift_limit_m_s
+        )
         self.result = FlightResult("TIMEOUT", None)
         self.last_frame_s = -math.inf
         self.fuse_s = 0.0
@@ -236,9 +239,9 @@ class _Run:
                 r.status, r.reason, r.time_s = "FAILSAFE", self.supervisor.cause, now - t_start
                 await self._finish(clock, "rtl" if verdict == Verdict.RTL else "land", None)
                 return
-            velocity = assisted_velocity(
-                command.position_W, command.velocity_W, position, cfg.assist_gain_1_s,
-                cfg.assist_limit_m_s,
+            velocity = self.assist.velocity(
+                now, command.position_W, command.velocity_W, position,
+                np.asarray(state.velocity_W, dtype=np.float64),
             )  # fmt: skip
             await self.vehicle.set_position_velocity(command.position_W, velocity, command.yaw_rad)
             sent = time.perf_counter()
@@ -275,7 +278,7 @@ class _Run:
                     r.reason = nav.goal_note
                     self._say(f"{now - t_start:6.1f} s  REACHED the goal")
                     if cfg.land_at_end:
-                        await self._land_clear(clock, position)
+                        await self._finish(clock, "land", position)
                     return
                 if not last:
                     self.leg += 1
@@ -289,7 +292,7 @@ class _Run:
                 r.status, r.reason, r.time_s = "UNREACHABLE", unreachable, now - t_start
                 self._say(f"{now - t_start:6.1f} s  UNREACHABLE: {unreachable}")
                 self._event(now, "UNREACHABLE", unreachable)
-                await self._land_clear(clock, position)
+                await self._finish(clock, "land", position)
                 return
             why = self.interrupt() if self.interrupt is not None else None
             if why is not None:
@@ -302,7 +305,7 @@ class _Run:
             if now >= deadline:
                 r.status, r.time_s = "TIMEOUT", now - t_start
                 r.reason = f"goal not reached within {deadline - t_start:.0f} s"
-                await self._land_clear(clock, position)
+                await self._finish(clock, "land", position)
                 return
             if now - last_say >= 1.0:
                 last_say = now
@@ -374,31 +377,27 @@ class _Run:
         low = plan.clearance_m if plan.clearance_m < wanted - 0.01 else None
         if low is not None and (self.low_clearance_m is None or low < self.low_clearance_m - 0.05):
             self.result.low_clearance_legs += 1
-            cause = f"planned to keep {low:.2f} m, below the wanted {wanted:g} m: {plan.reason}"
+            cause = f"planned to keep {low:.2f} m, below the wanted {wanted:.2f} m: {plan.reason}"
             self._say(f"low clearance: {cause}")
             self._event(plan.time_s, "LOW_CLEARANCE", cause)
         if not math.isnan(plan.clearance_m):
             self.low_clearance_m = low
 
-    async def _land_clear(self, clock: Clock, position_W: NDArray[np.float64]) -> None:
-        """Stop, move level to the nearest spot whose column down is clear of the mapped
-        rock (where the vehicle is, when its own column is), and land there: a flight that
-        ends beside rock, or still moving, does not drift onto it on the way down."""
-        await self._finish(clock, "land", position_W)
-
     async def _finish(self, clock: Clock, how: str, position_W: NDArray[np.float64] | None) -> None:
-        """End the flight ``how`` (``outcrop.flight.landing.end_flight``): landing at the
-        landing spot near ``position_W``, braking there before RTL or hold; at once with
-        None."""
-        spot = position_W
+        """End the flight ``how`` (``outcrop.flight.landing.end_flight``): landing by the
+        strategy's landing route from ``position_W`` (beside rock, it does not drift onto
+        it on the way down), braking there before RTL or hold; at once with None."""
+        route = None if position_W is None else LandingRoute(position_W[None], SPEED_M_S, "")
         if how == "land" and position_W is not None:
-            found = self.nav.landing_spot(position_W)
-            spot = position_W if found is None else found
+            route = self.nav.landing_route(position_W, np.array(self.result.track_W).reshape(-1, 3))
         cfg = self.cfg
         await end_flight(
-            self.vehicle, clock, how, spot, cfg.control_rate_hz, self._say, cfg.land_timeout_s,
-            self.tick_hook,
+            self.vehicle, clock, how, route, cfg.control_rate_hz, self._say, cfg.land_timeout_s,
+            self.assist, self.tick_hook,
         )  # fmt: skip
+        crash = self.crash_probe() if self.crash_probe is not None else None
+        if crash is not None and self.result.status != "CRASHED":  # on the way down
+            self.result.status, self.result.reason = "CRASHED", f"{crash} ending the flight"
 
     def _measure_clearance(self) -> None:
         """The track's clearance, every tick: the smallest, and the time below the wanted."""

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from outcrop.flight.landing import SPEED_M_S, LandingRoute
 from outcrop.flight.mission import SidestepConfig
 from outcrop.flight.ned import wrap_rad
 from outcrop.flight.strategy import Command
@@ -154,9 +155,11 @@ class SidestepNavigator:
         """Never: the reactive mode has no map to tell."""
         return None
 
-    def landing_spot(self, position_W: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """None: the reactive mode lands where it is (it keeps no map to choose by)."""
-        return None
+    def landing_route(
+        self, position_W: NDArray[np.float64], track_W: NDArray[np.float64]
+    ) -> LandingRoute:
+        """A stop where it is: the reactive mode lands there (it keeps no map to choose by)."""
+        return LandingRoute(np.asarray(position_W, dtype=np.float64)[None, :], SPEED_M_S, "")
 
     path_clearance_m = math.nan  # no path is planned
     floor_m: float | None = None  # nor any clearance below the wanted one

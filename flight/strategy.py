@@ -15,6 +15,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from outcrop.flight.landing import LandingRoute
 from outcrop.perception.frame import DepthFrame
 
 __all__ = ["Command", "PlanEvent", "Strategy", "StrategyConfig"]
@@ -84,7 +85,9 @@ class Strategy(Protocol):
     def path_clearance_m(self) -> float: ...
     @property
     def floor_m(self) -> float | None: ...
-    def landing_spot(self, position_W: NDArray[np.float64]) -> NDArray[np.float64] | None: ...
+    def landing_route(
+        self, position_W: NDArray[np.float64], track_W: NDArray[np.float64]
+    ) -> LandingRoute: ...
     @property
     def planning_wait_s(self) -> float: ...
     @property

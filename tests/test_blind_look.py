@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 
 from outcrop.flight.blind_look import BackOff, BlindConfig, BlindLook
+from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
+from outcrop.flight.looked_at import LookedAt
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.mapping.occupancy_types import MappingConfig
+from outcrop.perception.frame import SENSORS
 from outcrop.planning.box_geometry import BoxGeometry
 
 LO, HI = np.array([0.0, -5.0, 0.0]), np.array([12.0, 5.0, 6.0])
@@ -34,7 +37,11 @@ def seen_map(approach: bool = True) -> OccupancyMap:
 
 
 def blind_look(config: BlindConfig | None = None, approach: bool = True) -> BlindLook:
-    return BlindLook(seen_map(approach), LO, HI, 0.35, 0.75, HALF_VFOV, config)
+    occupancy = seen_map(approach)
+    looked = LookedAt(SENSORS["realsense-d435"], occupancy)  # the same views' poses
+    for eye in [EYE - [3.5, 0.0, 0.0]] * approach + [EYE]:
+        looked.add(body_to_world(eye, 0.0, 0.0, 0.0) @ FORWARD_CAM2BODY)
+    return BlindLook(occupancy, looked.is_looked_at, LO, HI, 0.35, 0.75, HALF_VFOV, config)
 
 
 def straight(a: list[float], b: list[float], n: int = 31) -> tuple[np.ndarray, np.ndarray]:
@@ -76,8 +83,18 @@ def test_shallow_paths_and_paths_through_seen_space_are_not_blind() -> None:
     assert look.find_blind(*shallow) is None
     seen = straight([4.5, 0.0, 4.3], [5.0, 0.0, 3.7])  # steep, but into space seen free
     assert look.find_blind(*seen) is None
-    climb = straight([4.0, 0.0, 4.0], [4.5, 0.0, 5.9])  # steep up, into space never seen
-    assert look.find_blind(*climb) is None  # climbs are left alone
+    climb = straight([4.0, 0.0, 4.0], [4.3, 0.0, 5.0])  # steep up, its top seen from afar
+    assert look.find_blind(*climb) is None
+
+
+def test_a_steep_climb_whose_top_was_never_in_view_is_blind() -> None:
+    """Seen from EYE only, 1 m ahead: its view ends 29° up, 0.55 m above its height."""
+    climb = straight([4.0, 0.0, 4.0], [4.3, 0.0, 5.0])  # 73° up
+    found = blind_look(approach=False).find_blind(*climb)
+    assert found is not None
+    i, looked = found
+    top = climb[0][i, 2] + 0.35
+    assert not looked and top > EYE[2] + (climb[0][i, 0] - EYE[0]) * math.tan(HALF_VFOV)
 
 
 def test_the_back_off_is_shortened_by_what_is_behind_and_the_bounds() -> None:
@@ -114,4 +131,7 @@ def test_the_config_is_checked() -> None:
     with pytest.raises(ValueError, match="speed_m_s"):
         BlindConfig(speed_m_s=0.0)
     with pytest.raises(ValueError, match="half the vertical field of view"):
-        BlindLook(seen_map(), LO, HI, 0.35, 0.75, math.radians(5.0), BlindConfig(margin_deg=9.0))
+        BlindLook(
+            seen_map(), lambda p: np.ones(len(p), bool), LO, HI, 0.35, 0.75, math.radians(5.0),
+            BlindConfig(margin_deg=9.0),
+        )  # fmt: skip

@@ -3,36 +3,92 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
-from outcrop.flight.landing import landing_spot
+from outcrop.flight.landing import landing_route
 from outcrop.planning.box_geometry import BoxGeometry
 
 LO, HI = np.array([0.0, 0.0, 0.0]), np.array([10.0, 10.0, 6.0])
 NEED, KEEP = 0.85, 0.55  # radius + wanted clearance, radius + floor
 FACE = BoxGeometry(np.array([[6.0, 0.0, 0.0]]), np.array([[7.0, 10.0, 6.0]]), 2.0)
+NO_TRACK = np.zeros((0, 3))
+
+
+def everywhere(points_W: NDArray[np.float64]) -> NDArray[np.bool_]:
+    return np.ones(len(points_W), dtype=bool)
+
+
+def west_of(x_m: float):  # looked at: the half of the world west of x
+    return lambda points_W: points_W[:, 0] < x_m
+
+
+def route(geometry, here, looked=everywhere, track=NO_TRACK):
+    return landing_route(geometry, np.asarray(here, float), NEED, KEEP, LO, HI, looked, track)
 
 
 def test_a_goal_with_room_all_the_way_down_is_landed_from() -> None:
-    assert landing_spot(FACE, np.array([4.0, 5.0, 3.0]), NEED, KEEP, LO, HI) is None
+    r = route(FACE, [4.0, 5.0, 3.0])
+    assert np.array_equal(r.waypoints_W, [[4.0, 5.0, 3.0]]) and r.note == ""
 
 
 def test_a_goal_close_to_a_face_moves_straight_out_to_the_wanted_clearance() -> None:
-    spot = landing_spot(FACE, np.array([5.4, 5.0, 3.0]), NEED, KEEP, LO, HI)
-    assert spot is not None and spot[2] == 3.0  # level
+    r = route(FACE, [5.4, 5.0, 3.0])
+    (spot,) = r.waypoints_W
+    assert spot[2] == 3.0  # level
     assert 6.0 - NEED - 0.1 <= spot[0] <= 6.0 - NEED + 1e-9  # the nearest spot far enough
     assert abs(spot[1] - 5.0) < 0.5
+    assert r.note.startswith("moving ") and "clear of the rock" in r.note
 
 
 def test_a_ledge_below_the_goal_counts_and_the_ground_does_not() -> None:
     ledge = BoxGeometry(np.array([[3.0, 0.0, 0.0]]), np.array([[5.0, 10.0, 1.5]]), 2.0)
-    spot = landing_spot(ledge, np.array([5.3, 5.0, 3.0]), NEED, KEEP, LO, HI)
-    assert spot is not None and spot[0] >= 5.0 + NEED - 1e-9  # off the ledge's edge
+    (spot,) = route(ledge, [5.3, 5.0, 3.0]).waypoints_W
+    assert spot[0] >= 5.0 + NEED - 1e-9  # off the ledge's edge
     ground = BoxGeometry(np.array([[0.0, 0.0, 0.0]]), np.array([[10.0, 10.0, 0.2]]), 2.0)
-    assert landing_spot(ground, np.array([5.0, 5.0, 3.0]), NEED, KEEP, LO, HI) is None
+    assert np.array_equal(route(ground, [5.0, 5.0, 3.0]).waypoints_W, [[5.0, 5.0, 3.0]])
 
 
-def test_no_room_within_reach_lands_where_it_is() -> None:
+def test_a_column_the_sensor_never_saw_is_not_landed_down() -> None:
+    """Clear in the map but not looked at (east of x = 2 m, farther than the level search
+    goes): back along the track to the latest point whose column (and rim) the sensor
+    saw, then down there."""
+    track = np.column_stack([np.linspace(0.5, 5.5, 51), np.full(51, 5.0), np.full(51, 3.0)])
+    r = route(FACE, [5.5, 5.0, 3.0], west_of(2.0), track)
+    end = r.waypoints_W[-1]
+    assert 2.0 - KEEP - 0.6 <= end[0] < 2.0 - KEEP  # the nearest looked-at column, ±a step
+    assert np.all(np.diff(r.waypoints_W[:, 0]) < 0)  # straight back along the track
+    assert "back along its track" in r.note and "saw the ground" in r.note
+
+
+def test_with_no_column_seen_it_goes_back_to_where_it_took_off() -> None:
+    track = np.column_stack([np.linspace(1.0, 5.0, 41), np.full(41, 5.0), np.full(41, 3.0)])
+    r = route(FACE, [5.0, 5.0, 3.0], west_of(-1.0), track)
+    assert np.allclose(r.waypoints_W[-1], track[0])
+    assert "where it took off" in r.note
+
+
+def test_farther_back_than_that_it_lands_down_a_column_clear_in_the_map_and_says_so() -> None:
+    """A 12 m track, nothing seen: flying it all again would repeat its near misses."""
+    track = np.column_stack([np.linspace(-6.6, 5.4, 121), np.full(121, 5.0), np.full(121, 3.0)])
+    r = route(FACE, [5.4, 5.0, 3.0], west_of(-10.0), track)
+    (spot,) = r.waypoints_W
+    assert 6.0 - NEED - 0.1 <= spot[0] <= 6.0 - NEED + 1e-9  # the nearest spot clear in the map
+    assert "has not seen" in r.note
+
+
+def test_a_loop_in_the_track_is_not_flown_again() -> None:
+    """Out east, a 4 m loop round a box and back, then on east: the way back skips it."""
+    out = np.column_stack([np.linspace(1.0, 3.0, 21), np.full(21, 5.0), np.full(21, 3.0)])
+    a = np.linspace(0.0, 2.0 * np.pi, 60)
+    loop = np.column_stack([3.0 + 0.7 * np.sin(a), 5.7 - 0.7 * np.cos(a), np.full(60, 3.0)])
+    on = np.column_stack([np.linspace(3.0, 5.0, 21), np.full(21, 5.0), np.full(21, 3.0)])
+    r = route(FACE, [5.0, 5.0, 3.0], west_of(2.0), np.vstack([out, loop, on]))
+    assert np.all(r.waypoints_W[:, 1] < 5.0 + 0.5)  # never up the loop
+    assert 2.0 - KEEP - 0.6 <= r.waypoints_W[-1, 0] < 2.0 - KEEP
+
+
+def test_no_room_within_reach_and_no_track_lands_where_it_is() -> None:
     lo = np.array([[4.0, 0.0, 0.0], [5.3, 0.0, 0.0], [4.0, 0.0, 0.0], [4.0, 5.3, 0.0]])
     hi = np.array([[4.7, 10.0, 6.0], [6.0, 10.0, 6.0], [6.0, 4.7, 6.0], [6.0, 10.0, 6.0]])
     boxed = BoxGeometry(lo, hi, 2.0)  # a 0.6 m shaft around the vehicle
-    assert landing_spot(boxed, np.array([5.0, 5.0, 3.0]), NEED, KEEP, LO, HI) is None
+    assert np.array_equal(route(boxed, [5.0, 5.0, 3.0]).waypoints_W, [[5.0, 5.0, 3.0]])
