@@ -9,8 +9,9 @@ column below the vehicle in view, and rock there is missing from the map, not ab
 So the vehicle lands down a column that keeps the wanted clearance from every mapped box,
 with room for PX4's drift as it lands, and that the sensor has looked at all the way down
 (``outcrop.flight.looked_at``): its own, or the nearest such spot level with it, or the
-latest such point back along the track it flew, or the track's start, above where it took
-off (:func:`landing_route`); it flies there and stops (:func:`fly_route`), then lands.
+latest such point a little way back along the track it flew, or the track's start, above
+where it took off; farther back, down a column clear in the map only, and it says so
+(:func:`landing_route`).  It flies there and stops (:func:`fly_route`), then lands.
 """
 
 from __future__ import annotations
@@ -53,16 +54,19 @@ class LandingRoute:
     Attributes
     ----------
     waypoints_W : (K, 3) float64, metres, world ENU
-        Flown through in order from where the vehicle is; it lands at the last.
-    speed_m_s : float
-        Speed along them [m/s].
+        Flown through in order from where the vehicle is, at ``SPEED_M_S``; it lands at
+        the last.
     note : str
         What the move is, in words ("" for a stop where the vehicle is).
     """
 
     waypoints_W: NDArray[np.float64]
-    speed_m_s: float
-    note: str
+    note: str = ""
+
+    @classmethod
+    def stop(cls, position_W: NDArray[np.float64], note: str = "") -> LandingRoute:
+        """A stop where the vehicle is, ``position_W`` (3,) [m, world ENU] (a brake)."""
+        return cls(np.asarray(position_W, dtype=np.float64).reshape(1, 3), note)
 
 
 def landing_route(
@@ -131,11 +135,11 @@ def landing_route(
     ring = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(_DIRECTIONS)])
     lo, hi = bounds_min_W[:2] + need_m, bounds_max_W[:2] - need_m
     if first_ok(here[None, :]) is not None:
-        return LandingRoute(here[None, :], SPEED_M_S, "")
+        return LandingRoute.stop(here)
     found = level_spot(seen=True)
     if found is not None:
         r, spot = found
-        return LandingRoute(spot[None, :], SPEED_M_S, f"moving {r:.1f} m clear of the rock to land")
+        return LandingRoute(spot[None, :], f"moving {r:.1f} m clear of the rock to land")
     back = _track_back(here, np.asarray(track_W, dtype=np.float64).reshape(-1, 3))
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(back, axis=0), axis=1))])
     near = back[1:][arc[1:] <= _TRACK_BACK_M]
@@ -144,21 +148,18 @@ def landing_route(
         stop = 1 + (len(near) - 1 if seen is None else seen)
         where = "where it took off" if seen is None else "where the sensor saw the ground"
         return LandingRoute(
-            back[1 : stop + 1], SPEED_M_S,
-            f"flying {arc[stop]:.1f} m back along its track to land {where}",
+            back[1 : stop + 1], f"flying {arc[stop]:.1f} m back along its track to land {where}",
         )  # fmt: skip
     # farther back than that, the track's own near misses would be flown again: down a
     # column clear in the map, not seen
     unseen = " (its column down is clear in the map, but the sensor has not seen it)"
     if first_ok(here[None, :], seen=False) is not None:
-        return LandingRoute(here[None, :], SPEED_M_S, f"landing here{unseen}")
+        return LandingRoute.stop(here, f"landing here{unseen}")
     found = level_spot(seen=False)
     if found is None:
-        return LandingRoute(here[None, :], SPEED_M_S, "")
+        return LandingRoute.stop(here)
     r, spot = found
-    return LandingRoute(
-        spot[None, :], SPEED_M_S, f"moving {r:.1f} m clear of the rock to land{unseen}"
-    )
+    return LandingRoute(spot[None, :], f"moving {r:.1f} m clear of the rock to land{unseen}")
 
 
 def _descent(top_W: NDArray[np.float64], keep_m: float, ground_z: float) -> NDArray[np.float64]:
@@ -212,7 +213,7 @@ async def fly_route(
     tick: Callable[[float], None] | None = None,
 ) -> None:
     """Stream set points (``rate_hz``) along the polyline from where the vehicle is through
-    ``route``'s waypoints at its speed until it is at the last and stopped (or the move's
+    ``route``'s waypoints at ``SPEED_M_S`` until it is at the last and stopped (or the move's
     time + 5 s has passed), their velocity feed-forward through ``assist``; with one
     waypoint where the vehicle is, this brakes it to a stop.  ``tick`` is called with the
     time before each set point (the link's watchdog is fed there); ``say`` hears the
@@ -221,7 +222,7 @@ async def fly_route(
     start, yaw = np.asarray(state.position_W, dtype=np.float64), state.yaw_enu_rad
     points = np.vstack([start, route.waypoints_W])
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-    length, speed, end = float(arc[-1]), route.speed_m_s, points[-1]
+    length, speed, end = float(arc[-1]), SPEED_M_S, points[-1]
     if route.note and say is not None:
         say(route.note)
     t0 = clock.now()

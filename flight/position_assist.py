@@ -42,16 +42,21 @@ def assisted_velocity(
     """The velocity feed-forward to send with the position set point ``target_W``: the
     command's ``velocity_W`` plus ``gain_1_s`` × the error (across the motion), at most
     ``limit_m_s`` of it [m/s], world ENU."""
-    error = np.asarray(target_W, dtype=np.float64) - position_W
-    speed = float(np.linalg.norm(velocity_W))
-    if speed > _MOVING_M_S:
-        along = velocity_W / speed
-        error = error - float(error @ along) * along
-    push = gain_1_s * error
+    push = gain_1_s * _across(np.asarray(target_W, dtype=np.float64) - position_W, velocity_W)
     norm = float(np.linalg.norm(push))
     if norm > limit_m_s:
         push *= limit_m_s / norm
     return np.asarray(velocity_W, dtype=np.float64) + push
+
+
+def _across(vector_W: NDArray[np.float64], velocity_W: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``vector_W`` less its part along ``velocity_W`` (all of it when slower than
+    ``_MOVING_M_S``: holding)."""
+    speed = float(np.linalg.norm(velocity_W))
+    if speed <= _MOVING_M_S:
+        return vector_W
+    along = np.asarray(velocity_W, dtype=np.float64) / speed
+    return vector_W - float(vector_W @ along) * along
 
 
 class DriftObserver:
@@ -119,10 +124,8 @@ class PositionAssist:
         telemetry (``position_W``, ``measured_velocity_W``) of ``time_s`` [m/s, world ENU]."""
         out = assisted_velocity(target_W, velocity_W, position_W, self.gain_1_s, self.limit_m_s)
         if self.drift is not None:
-            drift = self.drift.update(time_s, position_W, measured_velocity_W)
-            speed = float(np.linalg.norm(velocity_W))
-            if speed > _MOVING_M_S:  # along the path the follower's reference sets the pace
-                along = np.asarray(velocity_W, dtype=np.float64) / speed
-                drift = drift - float(drift @ along) * along
-            out = out - drift
+            # along the path the follower's reference sets the pace
+            out = out - _across(
+                self.drift.update(time_s, position_W, measured_velocity_W), velocity_W
+            )
         return out

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from outcrop.flight.flight_config import ON_INTERRUPT, FlightConfig
 from outcrop.flight.flight_result import FlightResult
-from outcrop.flight.landing import SPEED_M_S, LandingRoute, end_flight
+from outcrop.flight.landing import LandingRoute, end_flight
 from outcrop.flight.mission import Mission
 from outcrop.flight.position_assist import PositionAssist
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
@@ -387,7 +387,7 @@ class _Run:
         """End the flight ``how`` (``outcrop.flight.landing.end_flight``): landing by the
         strategy's landing route from ``position_W`` (beside rock, it does not drift onto
         it on the way down), braking there before RTL or hold; at once with None."""
-        route = None if position_W is None else LandingRoute(position_W[None], SPEED_M_S, "")
+        route = None if position_W is None else LandingRoute.stop(position_W)
         if how == "land" and position_W is not None:
             route = self.nav.landing_route(position_W, np.array(self.result.track_W).reshape(-1, 3))
         cfg = self.cfg

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from outcrop.flight.landing import SPEED_M_S, LandingRoute
+from outcrop.flight.landing import LandingRoute
 from outcrop.flight.mission import SidestepConfig
 from outcrop.flight.ned import wrap_rad
 from outcrop.flight.strategy import Command
@@ -159,7 +159,7 @@ class SidestepNavigator:
         self, position_W: NDArray[np.float64], track_W: NDArray[np.float64]
     ) -> LandingRoute:
         """A stop where it is: the reactive mode lands there (it keeps no map to choose by)."""
-        return LandingRoute(np.asarray(position_W, dtype=np.float64)[None, :], SPEED_M_S, "")
+        return LandingRoute.stop(position_W)
 
     path_clearance_m = math.nan  # no path is planned
     floor_m: float | None = None  # nor any clearance below the wanted one
