@@ -16,11 +16,12 @@ Modules:
   and taking the plans), ``replan`` (one plan on a map snapshot: the clearance floor, goals
   too close to rock), ``plan_worker`` (the planning process beside the tick), ``live_map``
   (the map fused frame by frame), ``path_follower`` (the set point along the path) with
-  ``path_track`` (path geometry) and ``vertical_look`` (a narrow sensor's look above and
-  below an opening); ``sidestep`` (the thesis's reactive mode);
+  ``path_track`` (path geometry), ``heading`` (which way it looks) and ``vertical_look``
+  (a narrow sensor's look above and below an opening); ``sidestep`` (the thesis's reactive
+  mode);
 - the flight: ``supervisor`` (failsafes), ``runner`` (the sense → map → plan → act loop,
-  with ``flight_config``), ``flight_result`` (its summary), ``recording`` (the flight's
-  dataset directory).
+  with ``flight_config`` and ``arrival``: when it is at the goal), ``flight_result`` (its
+  summary), ``recording`` (the flight's dataset directory).
 
 Subpackages, which the runtime never imports:
 

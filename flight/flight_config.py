@@ -48,9 +48,10 @@ class FlightConfig:
         ``"rtl"`` (PX4's return to launch) or ``"hold"`` (PX4 holds there).
     settle_speed_m_s, settle_s : float
         The last waypoint is reached once the vehicle, within half ``goal_tolerance_m`` of
-        it, is slower than ``settle_speed_m_s`` [m/s] (or has been within
-        ``goal_tolerance_m`` for ``settle_s`` [s]): it stops at the goal rather than
-        passing it, and PX4's drifting estimate has time to come back to it.
+        it, is slower than ``settle_speed_m_s`` [m/s], or has been within half the
+        tolerance for ``settle_s`` [s], or within the tolerance for twice that
+        (``outcrop.flight.arrival``): it stops at the goal rather than passing it, and
+        PX4's drifting estimate has time to come back to it.
     assist_gain_1_s, assist_limit_m_s : float
         The navigator's own position gain on top of PX4's, across the direction of motion
         [1/s], and the most it adds to the velocity feed-forward [m/s]

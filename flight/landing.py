@@ -28,7 +28,7 @@ from outcrop.flight.vehicle import Clock, LinkError, Vehicle
 from outcrop.planning.box_geometry import BoxGeometry
 
 __all__ = [
-    "LAND_DRIFT_M", "SPEED_M_S", "LandingRoute", "end_flight", "fly_route",
+    "HANDOVER_M", "LAND_DRIFT_M", "SPEED_M_S", "LandingRoute", "end_flight", "fly_route",
     "landing_route",
 ]  # fmt: skip
 
@@ -45,6 +45,9 @@ drifts by tenths of a metre per second (``outcrop.flight.sim.dynamics``) and its
 loop alone holds it off by about that much; a landing column keeps this much more."""
 SPEED_M_S = 0.5
 """Speed of the move to the landing spot [m/s] (close to rock: slow)."""
+HANDOVER_M = 0.5
+"""Height above the ground down to which the companion flies the descent itself, holding
+the column against the estimate's drift; PX4's landing mode takes the rest [m]."""
 
 
 @dataclass(frozen=True)
@@ -257,14 +260,22 @@ async def end_flight(
     land_timeout_s: float,
     assist: PositionAssist,
     tick: Callable[[float], None] | None = None,
+    ground_z: float | None = None,
 ) -> None:
     """End a flight in the air: first fly ``route`` and stop at its end (one waypoint
     where the vehicle is: a brake; None: at once), then ``how``: ``"land"`` (waiting for
-    PX4's landed state), ``"rtl"`` (PX4's return to launch) or ``"hold"`` (PX4 holds).  A
-    link failure is said, not raised: the flight is over either way."""
+    PX4's landed state), ``"rtl"`` (PX4's return to launch) or ``"hold"`` (PX4 holds).
+    Landing after a route over ``ground_z`` [m], the descent down its last waypoint's
+    column to ``HANDOVER_M`` above it is flown too, as the route is: PX4's own landing mode
+    lets its drifting estimate take it tenths of a metre off the column (toward rock
+    beside it).  A link failure is said, not raised: the flight is over either way."""
     if route is not None:
         moving_say = say if how == "land" else None  # a brake before RTL or hold: quietly
         await fly_route(vehicle, clock, route, rate_hz, moving_say, assist, tick=tick)
+        column = route.waypoints_W[-1]
+        if how == "land" and ground_z is not None and column[2] > ground_z + HANDOVER_M:
+            down = LandingRoute(np.array([[column[0], column[1], ground_z + HANDOVER_M]]))
+            await fly_route(vehicle, clock, down, rate_hz, None, assist, tick=tick)
     try:
         if how == "rtl":
             await vehicle.return_to_launch()

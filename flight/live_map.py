@@ -86,14 +86,19 @@ class LiveMap:
         bounds_min_W: NDArray[np.float64],
         bounds_max_W: NDArray[np.float64],
         unseen_pad_m: float,
+        shadow_pad_m: float,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Corners (K, 3) [m, world ENU] of the obstacle boxes within ``radius_m`` of
         ``centre_W``; with a map of what was seen, each goes on ``unseen_pad_m`` up and down
-        where the sensor has not looked (``outcrop.mapping.unseen_pad``)."""
+        and ``shadow_pad_m`` behind its sides hidden from ``centre_W``, where the sensor has
+        not looked (``outcrop.mapping.unseen_pad``)."""
         boxes = self.extractor.boxes(centre_W=centre_W, radius_m=radius_m)
         lo, hi = boxes.lo_W.copy(), boxes.hi_W.copy()
         if self.seen is not None:  # obstacles go on where a narrow sensor has not looked
-            lo, hi = grow_into_unseen(lo, hi, self.seen, unseen_pad_m, bounds_min_W, bounds_max_W)
+            lo, hi = grow_into_unseen(
+                lo, hi, self.seen, unseen_pad_m, bounds_min_W, bounds_max_W,
+                centre_W, shadow_pad_m,
+            )  # fmt: skip
         return lo, hi
 
     def is_unseen(self, points_W: NDArray[np.float64]) -> NDArray[np.bool_]:

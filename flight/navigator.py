@@ -178,8 +178,9 @@ class Navigator:
         numba compiles each kernel on its first call (seconds with a cold cache): inside a
         control tick that stalls the loop until the set-point watchdog cuts the stream.  A
         throwaway navigator of the same sensor and parameters fuses one frame of a wall
-        2 m ahead and flies a few ticks toward a goal past it; this navigator's map, path
-        and counts are untouched, and no simulated time passes.
+        2 m ahead, flies a few ticks toward a goal past it, asks the map about a point and
+        looks for a landing column; this navigator's map, path and counts are untouched,
+        and no simulated time passes.
         """
         look = None if self._look is None else self._look.config
         blind = None if self._blind is None else self._blind.config
@@ -196,6 +197,8 @@ class Navigator:
         other.set_goal([8.0, 0.0, 2.0])
         for tick in range(3):  # plans run inline until a flight gives the clock
             other.update(tick * dt_s, position, np.zeros(3), 0.0, dt_s)
+        other.landing_route(position, np.array([position - [1.0, 0.0, 0.0], position]))
+        other.occupancy.query(position[None, :])  # what a steep descent asks of the map
         self._warm_snapshot = other._plans.last_snapshot  # for the planning process
 
     def use_clock(self, simulated: bool) -> None:

@@ -53,6 +53,9 @@ class NavigatorConfig:
     unseen_pad_m : float
         Narrow sensors only: a mapped obstacle is planned as going on this far up (down)
         where the sensor has not looked above (below) it (``outcrop.mapping.unseen_pad``) [m].
+    shadow_pad_m : float
+        Narrow sensors only: and this far behind a side hidden from the vehicle, where the
+        sensor has not looked beyond it (rock goes on behind what was seen of it) [m].
     around_checks : int
         Narrow sensors only: the OMPL budget (validity checks, one run) of the try at
         going around; a way round that is not found that cheaply (a wall across the whole
@@ -104,6 +107,7 @@ class NavigatorConfig:
     look_ahead_m: float = 3.0
     crawl_speed_m_s: float = 0.25
     unseen_pad_m: float = 0.4
+    shadow_pad_m: float = 1.0
     around_checks: int = 3000
     min_clearance_m: float = 0.2
     low_clearance_speed_m_s: float = 0.5

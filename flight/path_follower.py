@@ -22,11 +22,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from outcrop.flight.blind_look import BackOff, BlindLook
-from outcrop.flight.braking import stopping_limit_m_s
+from outcrop.flight.braking import PX4_LAG_S, stopping_limit_m_s, stopping_speed_m_s
+from outcrop.flight.heading import HEADING_M, heading_along, swept
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.ned import wrap_rad
-from outcrop.flight.path_track import arc_lengths, point_at, project, tangent, turn_speed_limit
+from outcrop.flight.path_track import (
+    arc_lengths,
+    chord_limit,
+    point_at,
+    project,
+    tangent,
+    turn_speed_limit,
+)
 from outcrop.flight.seen_ahead import in_view, seen_ahead
 from outcrop.flight.strategy import Command, PlanEvent
 from outcrop.flight.vertical_look import Nod, VerticalLook
@@ -39,14 +47,14 @@ _GATE_STEP_M = 0.2  # spacing of the path samples searched for openings
 _HOLD_SHORT_M = 0.5  # how far short of a blocked stretch of path the vehicle stops
 _LOW_BEHIND_M = 0.3  # a low-clearance stretch is still slow just behind the vehicle
 _MIN_LEAD_M, _LEAD_S = 0.3, 0.5  # the reference's lead: at least this, or this much time
+_CHORD_SHARE = 0.2  # the chord to the reference cuts a corner by at most this x clearance
 _END_SHORT_M = 0.25  # the reference comes to rest this short of the end ...
 _HOLD_END_M, _HOLD_SLOW_M_S = 0.5, 0.5  # ... and holds it from this near, this slow
 _APPROACH_M, _APPROACH_MIN_M_S = 1.0, 0.15  # the final approach to an end close to rock
 _OVERSHOOT_M = 0.5  # PX4 SITL overshoots a stop from cruise by up to this much
 _MOVING_M_S = 0.3  # slower, the way the vehicle goes is the path's
-_HEADING_M, _HEADING_SEARCH_M = 0.5, 6.0  # the heading: toward path this far off, this near
 _AWAY_M = 0.5  # a back-off turns from the first path point at least this far sideways
-_VIEW_MARGIN_RAD = math.radians(10.0)  # the way ahead stays this far inside the view
+_STEEP_RAD = math.radians(60.0)  # a path steeper than this has no heading to stop for
 
 _Blind = tuple[float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], bool]
 """The next blind point ahead (``outcrop.flight.blind_look``): its arc length, the point,
@@ -170,9 +178,10 @@ class PathFollower:
         # the last _APPROACH_M to an end close to rock at no more than the approach speed
         to_end = max(s_end - self._s_proj, 0.0)  # to rest short of it: the vehicle lags
         limit = min(self.cruise_speed_m_s, math.sqrt(a * max(to_end - _END_SHORT_M, 0.0)))
-        if self._approach_m_s is not None:
-            slow_from = max(to_end - _APPROACH_M, 0.0)
-            limit = min(limit, math.sqrt(self._approach_m_s**2 + a * slow_from))
+        if self._approach_m_s is not None:  # PX4 lags: its excess speed is braked late
+            v_app, a_app = self._approach_m_s, 0.5 * a
+            free = max(to_end - _APPROACH_M, 0.0) + v_app * PX4_LAG_S + v_app**2 / (2 * a_app)
+            limit = min(limit, stopping_speed_m_s(free, a_app, PX4_LAG_S))
         sensing = max(self.sensor.max_range_m - cfg.stop_margin_m, 0.5)
         limit = min(limit, math.sqrt(2.0 * a * sensing))
         # turns ahead: v_i <= sqrt(a_lat / curvature_i), reachable by braking from here
@@ -207,9 +216,13 @@ class PathFollower:
                 short = s_blind - self._blind_look.config.stop_short_m - self._s_ref
                 limit = min(limit, math.sqrt(2.0 * a * max(short, 0.0)))
         # the sensor must look where the vehicle goes: a wide one stops to turn when it
-        # does not see that way (but for the last _HEADING_M: the heading stays put there)
+        # does not see that way; not where the rest of the path stays within HEADING_M
+        # across (the heading stays put there: ``heading_along``), nor on a path steeper
+        # than _STEEP_RAD, whose way across wavers with every bend
         heading = self._tangent(self._s_ref)
-        if float(np.linalg.norm(heading[:2])) > 0.2 and to_end > _HEADING_M:
+        rest = np.vstack([self.path_W[self._s > self._s_ref], self.path_W[-1]])
+        across = float(np.max(np.linalg.norm(rest[:, :2] - position_W[:2], axis=1)))
+        if float(np.linalg.norm(heading[:2])) > math.cos(_STEEP_RAD) and across > HEADING_M:
             error = abs(float(wrap_rad(math.atan2(heading[1], heading[0]) - yaw_rad)))
             if self.is_narrow:  # the sweep looks that far to either side anyway
                 error = max(0.0, error - math.radians(cfg.scan_amplitude_deg))
@@ -217,29 +230,6 @@ class PathFollower:
                 return 0.0
             limit *= max(0.15, math.cos(min(error, math.pi / 2)))
         return limit
-
-    def _heading_along(self, position_W: NDArray[np.float64]) -> float:
-        """The heading toward where the path goes: its point 2 m ahead, or, on a steep
-        stretch, the first point further on that lies ``_HEADING_M`` off horizontally (a
-        path climbing along a wall drifts toward it: the sensor must look that way); the
-        current heading on a vertical path."""
-        ahead = np.arange(2.0, 2.0 + _HEADING_SEARCH_M, 0.25)  # from 2 m on, every 0.25 m
-        for at in ahead[ahead <= max(2.0, self._s[-1] - self._s_ref) + 1e-9]:
-            look = self._point_at(self._s_ref + float(at)) - position_W
-            if float(np.linalg.norm(look[:2])) > _HEADING_M:
-                return self._keeping_in_view(math.atan2(look[1], look[0]))
-        return self._heading
-
-    def _keeping_in_view(self, heading_rad: float) -> float:
-        """``heading_rad``, or as near it as keeps the way the vehicle goes now (the path's
-        tangent) in the sensor's horizontal view: round a pillar, the path 2 m on is behind
-        it, and looking there the vehicle would move blind into its unseen side."""
-        tangent = self._tangent(self._s_ref)
-        if self.is_narrow or float(np.linalg.norm(tangent[:2])) < 0.2:
-            return heading_rad
-        going = math.atan2(tangent[1], tangent[0])
-        room = max(0.5 * self.sensor.intrinsics.hfov_rad - _VIEW_MARGIN_RAD, 0.0)
-        return going + float(np.clip(wrap_rad(heading_rad - going), -room, room))
 
     def _ahead(self, from_m: float, to_m: float) -> NDArray[np.float64]:
         """Arc lengths from ``from_m`` to ``to_m`` ahead of the vehicle's projection, every
@@ -286,11 +276,7 @@ class PathFollower:
         """The yaw set point about ``heading_rad``: swept for a narrow sensor."""
         if not self.is_narrow:
             return heading_rad
-        cfg = self.config
-        sweep = math.radians(cfg.scan_amplitude_deg) * math.sin(
-            2.0 * math.pi * now_s / cfg.scan_period_s
-        )
-        return float(wrap_rad(heading_rad + sweep))
+        return swept(heading_rad, now_s, self.config.scan_amplitude_deg, self.config.scan_period_s)
 
     def follow(
         self,
@@ -312,7 +298,11 @@ class PathFollower:
         if self._backoff is not None:
             return self._backing_off(now_s, position_W, plan)
         self._s_proj = project(self.path_W, self._s, position_W, self._s_proj)
-        self._s_ref = max(self._s_ref, self._s_proj)
+        # a new path's reference starts where the vehicle is; later the vehicle does not
+        # drag it along when it runs ahead (lagging a braking reference): PX4's position
+        # loop then pulls it back, braking it harder than its velocity loop alone
+        if self._fresh:
+            self._s_ref = max(self._s_ref, self._s_proj)
         self._gate = self._next_gate(geometry) if self.is_narrow else None
         self._blind = self._next_blind(position_W) if self._blind_look is not None else None
         if self._fresh:  # a new path runs on only as fast as the vehicle already goes its way
@@ -333,10 +323,14 @@ class PathFollower:
         # the reference leads by what the vehicle covers in _LEAD_S (at least _MIN_LEAD_M):
         # short near the end of the path and where it is slow past rock, not to overshoot
         lead = min(cfg.lead_m, max(_MIN_LEAD_M, self._v_ref * _LEAD_S))
-        self._s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + lead, end)
-        # the last of it, or slow near an end clear of rock: hold the end (PX4 and the
-        # position assist then close the whole error, along the path too: PX4's drift
-        # stalls a slow approach; one close to rock stays slow)
+        s_ref = min(self._s_ref + self._v_ref * dt_s, self._s_proj + lead, end)
+        # round a corner the vehicle heads straight for the reference: not past the
+        # vertex by more than keeps the path's chord within a share of the clearance
+        chord = _CHORD_SHARE * cfg.clearance_m
+        self._s_ref = chord_limit(self.path_W, self._s, self._s_proj, s_ref, chord)
+        # the last of it, or slow near the end: hold the end (PX4 and the position assist
+        # then close the whole error, along the path too: PX4's drift stalls a slow
+        # approach, and a replan there would start the reference again where the vehicle is)
         to_end = end - self._s_proj
         slow = float(np.linalg.norm(velocity_W)) < _HOLD_SLOW_M_S and self._approach_m_s is None
         holding = to_end <= _MIN_LEAD_M or (to_end <= _HOLD_END_M and slow)
@@ -369,7 +363,10 @@ class PathFollower:
             if self._backoff is not None:
                 return self._backing_off(now_s, position_W, plan)
         velocity = np.zeros(3) if holding else self._v_ref * self._tangent(self._s_ref)
-        self._heading = self._heading_along(position_W)
+        hfov = None if self.is_narrow else self.sensor.intrinsics.hfov_rad
+        self._heading = heading_along(
+            self.path_W, self._s, self._s_ref, position_W, self._heading, hfov
+        )
         yaw = self.scan(now_s, self._heading)
         unseen = self._unseen_next_W if self._unseen_next_W is not None else self._unseen_W
         unseen = self._gate[1][0] if self._gate is not None else unseen

@@ -12,7 +12,15 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["arc_lengths", "level", "point_at", "project", "tangent", "turn_speed_limit"]
+__all__ = [
+    "arc_lengths",
+    "chord_limit",
+    "level",
+    "point_at",
+    "project",
+    "tangent",
+    "turn_speed_limit",
+]
 
 
 def arc_lengths(path_W: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -80,6 +88,40 @@ def turn_speed_limit(
         v_turn = math.sqrt(lateral_accel_m_s2 * radius)
         limit = min(limit, math.sqrt(v_turn**2 + 2.0 * accel_m_s2 * (s[i] - from_m)))
     return limit
+
+
+def chord_limit(
+    path_W: NDArray[np.float64],
+    s: NDArray[np.float64],
+    from_m: float,
+    to_m: float,
+    tolerance_m: float,
+) -> float:
+    """The farthest arc length in [``from_m``, ``to_m``] whose point the straight line
+    from the point at ``from_m`` reaches without passing more than ``tolerance_m`` from
+    the path's vertices in between: a position controller heading for a reference round
+    a corner flies that chord, not the path.  Never short of the first vertex past
+    ``from_m`` (the chord to it has no vertex in between)."""
+    start_W = point_at(path_W, s, from_m)
+
+    def deviation(at_m: float) -> float:
+        inner = path_W[(s > from_m) & (s < at_m)]
+        if len(inner) == 0:
+            return 0.0
+        a, b = start_W, point_at(path_W, s, at_m)
+        ab = b - a
+        f = np.clip((inner - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+        return float(np.max(np.linalg.norm(a + f[:, None] * ab - inner, axis=1)))
+
+    if deviation(to_m) <= tolerance_m:
+        return to_m
+    after = s[s > from_m]
+    lo = float(min(after[0], to_m)) if len(after) else to_m
+    hi = to_m
+    for _ in range(8):  # the deviation grows with the reach past a vertex: bisect
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if deviation(mid) <= tolerance_m else (lo, mid)
+    return lo
 
 
 def level(path_W: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -128,6 +128,7 @@ class Replanner:
             self.bounds_min_W,
             self.bounds_max_W,
             cfg.unseen_pad_m,
+            cfg.shadow_pad_m,
         )
         reach = cfg.vehicle_radius_m + self.clearance_m + 1.0
         return BoxProblem(

@@ -26,6 +26,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from outcrop.flight.arrival import Arrival
 from outcrop.flight.flight_config import ON_INTERRUPT, FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.landing import LandingRoute, end_flight
@@ -214,7 +215,7 @@ class _Run:
         next_tick = t_start
         last_say = -math.inf
         last_sent: float | None = None
-        settle_since: float | None = None
+        arrival = Arrival(cfg.goal_tolerance_m, cfg.settle_speed_m_s, cfg.settle_s)
         previous = np.asarray(state.position_W, dtype=np.float64).copy()
         while True:
             now = clock.now()
@@ -265,15 +266,11 @@ class _Run:
                         state.flight_mode,
                     )
                 )
-            if nav.distance_to_goal(position) < cfg.goal_tolerance_m:
+            distance = nav.distance_to_goal(position)
+            if distance < cfg.goal_tolerance_m:
                 last = self.leg == len(self.legs) - 1
                 speed = float(np.linalg.norm(state.velocity_W))
-                settle_since = now if settle_since is None else settle_since
-                near = nav.distance_to_goal(position) < 0.5 * cfg.goal_tolerance_m
-                settled = (
-                    near and speed < cfg.settle_speed_m_s
-                ) or now - settle_since >= cfg.settle_s
-                if last and settled:
+                if last and arrival.update(now, distance, speed):
                     r.status, r.time_s = "REACHED", now - t_start
                     r.reason = nav.goal_note
                     self._say(f"{now - t_start:6.1f} s  REACHED the goal")
@@ -282,11 +279,10 @@ class _Run:
                     return
                 if not last:
                     self.leg += 1
-                    settle_since = None
                     self._say(f"{now - t_start:6.1f} s  waypoint {self.leg} reached")
                     nav.set_goal(self.legs[self.leg])
             else:
-                settle_since = None
+                arrival.reset()
             unreachable = nav.unreachable(now)
             if unreachable is not None:
                 r.status, r.reason, r.time_s = "UNREACHABLE", unreachable, now - t_start
@@ -393,7 +389,7 @@ class _Run:
         cfg = self.cfg
         await end_flight(
             self.vehicle, clock, how, route, cfg.control_rate_hz, self._say, cfg.land_timeout_s,
-            self.assist, self.tick_hook,
+            self.assist, self.tick_hook, float(self.nav.bounds_min_W[2]),
         )  # fmt: skip
         crash = self.crash_probe() if self.crash_probe is not None else None
         if crash is not None and self.result.status != "CRASHED":  # on the way down

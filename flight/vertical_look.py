@@ -13,7 +13,8 @@ short of the gate and nods while looking at it: it rises and comes back, then si
 comes back, by what each unseen side of the tube needs from that distance, as far as the
 mapped obstacles and the bounds leave room.  What it sees goes into the map; a sill or
 lintel found blocks the path, and the planner moves the path away from it.  A gate is
-looked at once (``memory_m``).
+looked at once at each height
+(``memory_m``, ``memory_dz_m``).
 
 The nod is blind straight up and down (the sensor looks ahead): its room is taken from
 the obstacles already mapped, and a gate closer than ``min_ahead_m`` is not looked at, so
@@ -53,8 +54,10 @@ class LookConfig:
         Peak vertical speed of the nod [m/s].
     margin_m : float
         How much beyond the tube the nod tries to see, for the voxels' size [m].
-    memory_m : float
-        A gate within this distance of one looked at is not looked at again [m].
+    memory_m, memory_dz_m : float
+        A gate within ``memory_m`` across and ``memory_dz_m`` in height of one looked at
+        is not looked at again [m]: a later path through the same opening at another
+        height has another tube to see (the sill under a low pass).
     """
 
     gate_half_width_m: float = 2.0
@@ -64,6 +67,7 @@ class LookConfig:
     nod_speed_m_s: float = 1.0
     margin_m: float = 0.15
     memory_m: float = 1.0
+    memory_dz_m: float = 0.3
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -165,8 +169,11 @@ class VerticalLook:
         return None
 
     def _looked(self, q_W: NDArray[np.float64]) -> bool:
-        d = np.linalg.norm(self.looked_W - q_W, axis=1)
-        return bool(len(d) and np.min(d) < self.config.memory_m)
+        d = self.looked_W - q_W
+        near = (np.linalg.norm(d[:, :2], axis=1) < self.config.memory_m) & (
+            np.abs(d[:, 2]) < self.config.memory_dz_m
+        )
+        return bool(np.any(near))
 
     def _between_obstacles(
         self, points_W: NDArray[np.float64], tangents_W: NDArray[np.float64], geometry: BoxGeometry

@@ -8,9 +8,12 @@ that goes on unseen before it sees it.  :func:`grow_into_unseen` grows each box'
 what was looked at; a top or bottom over space the rays crossed, or against another mapped
 obstacle, stays where it is.
 
-Growing the sides too (a wall going on beyond where the sensor looked) was tried on the
-flight bench and did worse: fronts grew toward the vehicle through gaps between the 64
-rays, and the vehicle, kept away, ran out of time searching along walls.
+The sides grow only where they are hidden from the vehicle (``shadow_m``): a face whose
+plane the vehicle is behind cannot have been seen, and rock goes on behind what the
+sensor saw of it (a window's sill, seen from the front, is as deep as its wall).  Growing
+every side, the faces toward the vehicle too, was tried on the flight bench and did worse:
+fronts grew toward the vehicle through gaps between the 64 rays, and the vehicle, kept
+away, ran out of time searching along walls.
 """
 
 from __future__ import annotations
@@ -33,14 +36,16 @@ def grow_into_unseen(
     pad_m: float,
     bounds_min_W: ArrayLike,
     bounds_max_W: ArrayLike,
+    viewpoint_W: ArrayLike | None = None,
+    shadow_m: float = 0.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Grow the boxes (lo, hi), (K, 3) metres, up and down into unseen space; returns the
-    new (lo, hi).
+    """Grow the boxes (lo, hi), (K, 3) metres, into unseen space; returns the new (lo, hi).
 
     A top (bottom) moves out by ``pad_m``, not past the bounds (a box already past them
-    stays as it is), when more than half of 16
-    points just beyond it (in the next voxel: the boxes are merged voxels) are unknown in
-    ``seen``.
+    stays as it is), when more than half of 16 points just beyond it (in the next voxel:
+    the boxes are merged voxels) are unknown in ``seen``.  With a ``viewpoint_W``, a
+    vertical side whose plane the viewpoint is behind moves out by ``shadow_m`` by the
+    same test.
     """
     lo = np.array(lo_W, dtype=np.float64).reshape(-1, 3)
     hi = np.array(hi_W, dtype=np.float64).reshape(-1, 3)
@@ -62,4 +67,20 @@ def grow_into_unseen(
             new_hi[grow, 2] = np.maximum(hi[grow, 2], np.minimum(hi[grow, 2] + pad_m, bmax[2]))
         else:
             new_lo[grow, 2] = np.minimum(lo[grow, 2], np.maximum(lo[grow, 2] - pad_m, bmin[2]))
+    if viewpoint_W is not None and shadow_m > 0:
+        eye = np.asarray(viewpoint_W, dtype=np.float64).reshape(3)
+        for axis in (0, 1):
+            other = 1 - axis
+            points[:, :, other] = lo[:, None, other] + fu[None] * (hi - lo)[:, None, other]
+            points[:, :, 2] = lo[:, None, 2] + fv[None] * (hi - lo)[:, None, 2]
+            for out in (True, False):
+                face = hi[:, axis] if out else lo[:, axis]
+                hidden = eye[axis] < face if out else eye[axis] > face
+                points[:, :, axis] = (face + step if out else face - step)[:, None]
+                states = seen.query(points.reshape(-1, 3)).reshape(len(lo), -1)
+                grow = hidden & (np.mean(states == int(Occupancy.UNKNOWN), axis=1) > 0.5)
+                if out:
+                    new_hi[grow, axis] = hi[grow, axis] + shadow_m
+                else:
+                    new_lo[grow, axis] = lo[grow, axis] - shadow_m
     return new_lo, new_hi

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import asyncio
+
 import numpy as np
 from numpy.typing import NDArray
 
-from outcrop.flight.landing import landing_route
+from outcrop.flight.landing import HANDOVER_M, LandingRoute, end_flight, landing_route
+from outcrop.flight.position_assist import PositionAssist
+from outcrop.flight.vehicle import VehicleTelemetry
 from outcrop.planning.box_geometry import BoxGeometry
 
 LO, HI = np.array([0.0, 0.0, 0.0]), np.array([10.0, 10.0, 6.0])
@@ -92,3 +96,62 @@ def test_no_room_within_reach_and_no_track_lands_where_it_is() -> None:
     hi = np.array([[4.7, 10.0, 6.0], [6.0, 10.0, 6.0], [6.0, 4.7, 6.0], [6.0, 10.0, 6.0]])
     boxed = BoxGeometry(lo, hi, 2.0)  # a 0.6 m shaft around the vehicle
     assert np.array_equal(route(boxed, [5.0, 5.0, 3.0]).waypoints_W, [[5.0, 5.0, 3.0]])
+
+
+class _Clock:
+    """Mission time that jumps ahead when slept on."""
+
+    simulated = True
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def now(self) -> float:
+        return self.t
+
+    async def sleep_until(self, t: float) -> None:
+        self.t = max(self.t, t)
+
+
+class _Vehicle:
+    """Goes where it is told at once; records its set points and where it was told to land."""
+
+    def __init__(self, at: np.ndarray) -> None:
+        self.at = at.copy()
+        self.set_points: list[np.ndarray] = []
+        self.landed_from: np.ndarray | None = None
+
+    async def telemetry(self) -> VehicleTelemetry:
+        return VehicleTelemetry(
+            self.at.copy(), np.zeros(3), 0.0, 0.0, 0.0, "OFFBOARD", True, True, "IN_AIR",
+            1.0, float(self.at[2]),
+        )  # fmt: skip
+
+    async def set_position_velocity(self, p: np.ndarray, v: np.ndarray, yaw: float) -> None:
+        self.at = np.asarray(p, dtype=float).copy()
+        self.set_points.append(self.at)
+
+    async def land(self, timeout_s: float) -> None:
+        self.landed_from = self.at.copy()
+
+
+async def land(vehicle: _Vehicle, route: LandingRoute, assist: PositionAssist) -> None:
+    await end_flight(
+        vehicle, _Clock(), "land", route, 20.0, lambda _: None, 60.0, assist,  # type: ignore[arg-type]
+        ground_z=0.0,
+    )  # fmt: skip
+
+
+def test_the_descent_down_the_column_is_flown_before_px4_lands_the_last_of_it() -> None:
+    spot = np.array([2.0, 1.0, 3.0])
+    vehicle = _Vehicle(spot)
+    assist = PositionAssist(1.5, 0.5, 1.0, 0.8)
+    asyncio.run(land(vehicle, LandingRoute(np.array([spot])), assist))
+    assert vehicle.landed_from is not None
+    assert np.allclose(vehicle.landed_from, [2.0, 1.0, HANDOVER_M], atol=0.15)
+    heights = np.array(vehicle.set_points)[:, 2]
+    assert np.all(np.diff(heights) <= 1e-9)  # straight down, never back up
+    assert np.allclose(np.array(vehicle.set_points)[:, :2], spot[:2])  # on the column
+    low = _Vehicle(np.array([2.0, 1.0, 0.4]))  # already below the hand-over: PX4 at once
+    asyncio.run(land(low, LandingRoute(np.array([low.at])), assist))
+    assert low.landed_from is not None and np.allclose(low.landed_from, [2.0, 1.0, 0.4])

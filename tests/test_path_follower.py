@@ -119,3 +119,44 @@ def test_a_new_path_against_the_motion_starts_from_rest() -> None:
     follower.set_path(np.array([here, here - [6.0, 0.0, 0.0]]))  # back west
     command = follower.follow(2.0, here, np.array([2.0, 0.0, 0.0]), 0.0, 0.05, NONE, None)
     assert float(np.linalg.norm(command.velocity_W)) <= 2.0 * 0.05 + 1e-9  # from rest
+
+
+def test_a_vehicle_running_ahead_of_a_braking_reference_does_not_drag_it_along() -> None:
+    follower = wide_follower(np.array([START, START + [10.0, 0.0, 0.0]]))
+    for tick in range(20):  # under way at the start
+        follower.follow(tick * 0.05, START.copy(), np.array([1.0, 0.0, 0.0]), 0.0, 0.05, NONE, None)
+    ref = follower.follow(1.0, START.copy(), np.array([1.0, 0.0, 0.0]), 0.0, 0.05, NONE, None)
+    ahead = ref.position_W + [0.6, 0.0, 0.0]  # a gust took the vehicle past its reference
+    command = follower.follow(1.05, ahead, np.array([1.5, 0.0, 0.0]), 0.0, 0.05, NONE, None)
+    assert command.position_W[0] < ahead[0] - 0.3  # the set point stays behind: pulled back
+
+
+def test_round_a_corner_the_reference_leads_no_farther_than_the_chord_allows() -> None:
+    corner = START + [4.0, 0.0, 0.0]  # a 60° turn, gentle enough to take at 2 m/s
+    on = corner + 4.0 * np.array([0.5, math.sqrt(0.75), 0.0])
+    follower = wide_follower(np.array([START, corner, on]))
+    at = corner - [0.4, 0.0, 0.0]
+    yaw = math.radians(30.0)  # looking round the corner: no stop to turn
+    for tick in range(60):  # at speed just short of the corner
+        command = follower.follow(tick * 0.05, at, np.array([2.0, 0.0, 0.0]), yaw, 0.05, NONE, None)
+    ref = command.position_W
+    assert float(np.linalg.norm(ref - corner)) > 0.05  # past the corner, up the second leg
+    # the chord from the vehicle (on the path) to the reference passes the corner within
+    # 0.2 x the clearance (0.5 m)
+    f = float(np.clip((corner - at) @ (ref - at) / float((ref - at) @ (ref - at)), 0.0, 1.0))
+    assert float(np.linalg.norm(at + f * (ref - at) - corner)) <= 0.1 + 1e-6
+
+
+def test_a_wide_sensor_does_not_stop_to_turn_on_a_near_vertical_descent() -> None:
+    # down 1.8 m, wavering 0.45 m west on the way: the tangent points west, the heading
+    # (where the path goes on, within 0.5 m across) stays north; the descent goes on
+    path = np.array([START, START + [-0.45, 0.0, -1.2], START + [0.0, 0.0, -1.8]])
+    follower = wide_follower(path)
+    follower._heading = math.pi / 2
+    speed, yaw = 0.0, math.nan
+    for tick in range(20):
+        command = follower.follow(
+            tick * 0.05, START.copy(), np.zeros(3), math.pi / 2, 0.05, NONE, None
+        )
+        speed, yaw = max(speed, float(np.linalg.norm(command.velocity_W))), command.yaw_rad
+    assert speed > 0.2 and math.isclose(yaw, math.pi / 2)

@@ -8,6 +8,7 @@ import numpy as np
 
 from outcrop.flight.path_track import (
     arc_lengths,
+    chord_limit,
     level,
     point_at,
     project,
@@ -46,6 +47,21 @@ def test_turns_are_braked_for() -> None:
     assert math.isclose(turn_speed_limit(PATH, S, 3.99, 2.0, 1.5), math.sqrt(1.5 + 4 * 0.01))
     assert turn_speed_limit(PATH, S, 4.5, 2.0, 1.5) == math.inf  # the turn is behind
     assert turn_speed_limit(PATH[:2], S[:2], 0.0, 2.0, 1.5) == math.inf
+
+
+def test_the_reference_rounds_a_corner_within_a_chord_tolerance() -> None:
+    # from s = 3 (1 m short of the corner) to s = 5 (1 m past it) the chord cuts the
+    # corner by 1/sqrt(2) m; 0.1 m allows a reach of d past it where the chord from
+    # (3, 0) to (4, d) passes 0.1 m from (4, 0): d / sqrt(1 + d^2) = 0.1
+    reach = chord_limit(PATH, S, 3.0, 5.0, 0.1)
+    d = reach - 4.0
+    assert math.isclose(d / math.sqrt(1.0 + d * d), 0.1, abs_tol=0.005)
+    assert chord_limit(PATH, S, 3.0, 5.0, 1.0) == 5.0  # a loose tolerance: as asked
+    assert chord_limit(PATH, S, 1.0, 3.5, 0.01) == 3.5  # no corner in between
+    assert chord_limit(PATH, S, 3.0, 5.0, 0.0) == 4.0  # never short of the corner itself
+    # collinear vertices are no corner
+    straight = np.column_stack([np.linspace(0.0, 4.0, 41), np.zeros(41), np.ones(41)])
+    assert chord_limit(straight, arc_lengths(straight), 0.05, 3.0, 1e-6) == 3.0
 
 
 def test_level_runs_the_height_straight_from_start_to_end() -> None:

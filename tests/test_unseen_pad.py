@@ -40,3 +40,24 @@ def test_growth_stops_at_the_bounds_and_nothing_in_nothing_out() -> None:
         np.zeros((0, 3)), np.zeros((0, 3)), OccupancyMap(MappingConfig()), 0.4, LO, HI
     )
     assert empty_lo.shape == (0, 3) and empty_hi.shape == (0, 3)
+
+
+def test_sides_hidden_from_the_viewpoint_grow_behind_the_box_only() -> None:
+    seen = OccupancyMap(MappingConfig(resolution_m=0.2))
+    eye = np.array([5.0, 0.0, 3.0])  # in front of the box (x < 9.8), within its y span
+    lo, hi = grow_into_unseen(BOX_LO, BOX_HI, seen, 0.4, LO, HI, eye, 1.0)
+    assert math.isclose(hi[0, 0], 11.2)  # the back (+x) goes on unseen
+    assert lo[0, 0] == 9.8  # the front, toward the eye, never grows
+    # both ends are hidden from an eye within the box's y span: they go on too
+    assert math.isclose(lo[0, 1], -4.0) and math.isclose(hi[0, 1], 4.0)
+    # the back seen free (rays along it from the side): it stays
+    for z in np.arange(2.7, 3.4, 0.2):
+        for y in np.arange(-2.9, 3.0, 0.4):
+            seen.insert_points(np.array([[10.35, y, z]]), np.array([10.35, y - 4.0, z]))
+    lo, hi = grow_into_unseen(BOX_LO, BOX_HI, seen, 0.4, LO, HI, eye, 1.0)
+    assert hi[0, 0] == 10.2
+    # an eye beside the box sees its -y end: only the +y end and the back grow
+    side = np.array([10.0, -6.0, 3.0])
+    lo, hi = grow_into_unseen(BOX_LO, BOX_HI, OccupancyMap(seen.config), 0.4, LO, HI, side, 1.0)
+    assert lo[0, 1] == -3.0 and math.isclose(hi[0, 1], 4.0)
+    assert math.isclose(lo[0, 0], 8.8) and math.isclose(hi[0, 0], 11.2)  # x: within its span

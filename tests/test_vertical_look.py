@@ -57,6 +57,11 @@ def test_an_opening_between_obstacles_is_a_gate_until_looked_at() -> None:
     need = 1.0 + v.config.margin_m - (PATH[i, 0] - 6.5) * math.tan(math.radians(7.5))
     assert math.isclose(nod.up_m, need) and math.isclose(nod.down_m, need)
     assert v.find_gate(PATH, ALONG, geometry()) is None  # looked at once
+    # a later path through the same opening 0.6 m lower has another tube to see
+    low = PATH - np.array([0.0, 0.0, 0.6])
+    again = v.find_gate(low, ALONG, geometry())
+    assert again is not None and math.isclose(low[again[0], 2], 2.4)
+    assert v.find_gate(PATH - np.array([0.0, 0.0, 0.2]), ALONG, geometry()) is None
 
 
 def test_an_obstacle_on_one_side_only_is_no_gate() -> None:
