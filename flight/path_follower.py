@@ -298,14 +298,13 @@ class PathFollower:
         if self._backoff is not None:
             return self._backing_off(now_s, position_W, plan)
         self._s_proj = project(self.path_W, self._s, position_W, self._s_proj)
-        # a new path's reference starts where the vehicle is; later the vehicle does not
-        # drag it along when it runs ahead (lagging a braking reference): PX4's position
-        # loop then pulls it back, braking it harder than its velocity loop alone
-        if self._fresh:
-            self._s_ref = max(self._s_ref, self._s_proj)
         self._gate = self._next_gate(geometry) if self.is_narrow else None
         self._blind = self._next_blind(position_W) if self._blind_look is not None else None
         if self._fresh:  # a new path runs on only as fast as the vehicle already goes its way
+            # and its reference starts where the vehicle is; later the vehicle does not drag
+            # it along when it runs ahead (lagging a braking reference): PX4's position
+            # loop then pulls it back, braking it harder than its velocity loop alone
+            self._s_ref = max(self._s_ref, self._s_proj)
             along = float(velocity_W @ self._tangent(self._s_proj))
             self._v_ref, self._fresh = min(self._v_ref, max(along, 0.0)), False
         limit = self._speed_limit(position_W, yaw_rad)
@@ -328,9 +327,9 @@ class PathFollower:
         # vertex by more than keeps the path's chord within a share of the clearance
         chord = _CHORD_SHARE * cfg.clearance_m
         self._s_ref = chord_limit(self.path_W, self._s, self._s_proj, s_ref, chord)
-        # the last of it, or slow near the end: hold the end (PX4 and the position assist
-        # then close the whole error, along the path too: PX4's drift stalls a slow
-        # approach, and a replan there would start the reference again where the vehicle is)
+        # the last of it, or slow near an end clear of rock: hold the end (PX4 and the
+        # position assist then close the whole error, along the path too: PX4's drift
+        # stalls a slow approach; one close to rock stays slow)
         to_end = end - self._s_proj
         slow = float(np.linalg.norm(velocity_W)) < _HOLD_SLOW_M_S and self._approach_m_s is None
         holding = to_end <= _MIN_LEAD_M or (to_end <= _HOLD_END_M and slow)

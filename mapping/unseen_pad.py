@@ -51,36 +51,34 @@ def grow_into_unseen(
     hi = np.array(hi_W, dtype=np.float64).reshape(-1, 3)
     if len(lo) == 0:
         return lo, hi
-    step = 0.25 * seen.config.resolution_m
     bmin = np.asarray(bounds_min_W, dtype=np.float64).reshape(3)
     bmax = np.asarray(bounds_max_W, dtype=np.float64).reshape(3)
     new_lo, new_hi = lo.copy(), hi.copy()
-    fu, fv = (a.ravel() for a in np.meshgrid(_FRACTIONS, _FRACTIONS, indexing="ij"))
-    points = np.empty((len(lo), len(fu), 3))
-    points[:, :, 0] = lo[:, None, 0] + fu[None] * (hi - lo)[:, None, 0]
-    points[:, :, 1] = lo[:, None, 1] + fv[None] * (hi - lo)[:, None, 1]
-    for up in (True, False):
-        points[:, :, 2] = (hi[:, 2] + step if up else lo[:, 2] - step)[:, None]
-        states = seen.query(points.reshape(-1, 3)).reshape(len(lo), -1)
-        grow = np.mean(states == int(Occupancy.UNKNOWN), axis=1) > 0.5
-        if up:  # never shrinks a box that already reaches past the bounds
-            new_hi[grow, 2] = np.maximum(hi[grow, 2], np.minimum(hi[grow, 2] + pad_m, bmax[2]))
-        else:
-            new_lo[grow, 2] = np.minimum(lo[grow, 2], np.maximum(lo[grow, 2] - pad_m, bmin[2]))
+    up, down = _unknown_beyond(lo, hi, 2, True, seen), _unknown_beyond(lo, hi, 2, False, seen)
+    # never shrinks a box that already reaches past the bounds
+    new_hi[up, 2] = np.maximum(hi[up, 2], np.minimum(hi[up, 2] + pad_m, bmax[2]))
+    new_lo[down, 2] = np.minimum(lo[down, 2], np.maximum(lo[down, 2] - pad_m, bmin[2]))
     if viewpoint_W is not None and shadow_m > 0:
         eye = np.asarray(viewpoint_W, dtype=np.float64).reshape(3)
         for axis in (0, 1):
-            other = 1 - axis
-            points[:, :, other] = lo[:, None, other] + fu[None] * (hi - lo)[:, None, other]
-            points[:, :, 2] = lo[:, None, 2] + fv[None] * (hi - lo)[:, None, 2]
-            for out in (True, False):
-                face = hi[:, axis] if out else lo[:, axis]
-                hidden = eye[axis] < face if out else eye[axis] > face
-                points[:, :, axis] = (face + step if out else face - step)[:, None]
-                states = seen.query(points.reshape(-1, 3)).reshape(len(lo), -1)
-                grow = hidden & (np.mean(states == int(Occupancy.UNKNOWN), axis=1) > 0.5)
-                if out:
-                    new_hi[grow, axis] = hi[grow, axis] + shadow_m
-                else:
-                    new_lo[grow, axis] = lo[grow, axis] - shadow_m
+            out = (eye[axis] < hi[:, axis]) & _unknown_beyond(lo, hi, axis, True, seen)
+            new_hi[out, axis] = hi[out, axis] + shadow_m
+            back = (eye[axis] > lo[:, axis]) & _unknown_beyond(lo, hi, axis, False, seen)
+            new_lo[back, axis] = lo[back, axis] - shadow_m
     return new_lo, new_hi
+
+
+def _unknown_beyond(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], axis: int, out: bool, seen: OccupancyMap
+) -> NDArray[np.bool_]:
+    """(K,) True where more than half of 16 points just beyond each box's face across
+    ``axis`` (its high face when ``out``, else its low one) are unknown in ``seen``."""
+    step = 0.25 * seen.config.resolution_m
+    u, v = (a for a in range(3) if a != axis)
+    fu, fv = (f.ravel() for f in np.meshgrid(_FRACTIONS, _FRACTIONS, indexing="ij"))
+    points = np.empty((len(lo), len(fu), 3))
+    points[:, :, u] = lo[:, None, u] + fu[None] * (hi - lo)[:, None, u]
+    points[:, :, v] = lo[:, None, v] + fv[None] * (hi - lo)[:, None, v]
+    points[:, :, axis] = (hi[:, axis] + step if out else lo[:, axis] - step)[:, None]
+    states = seen.query(points.reshape(-1, 3)).reshape(len(lo), -1)
+    return np.asarray(np.mean(states == int(Occupancy.UNKNOWN), axis=1) > 0.5)
