@@ -6,14 +6,17 @@ clearance (1 m).  Flying level toward a window it maps the window's sides but no
 sill or lintel, and it would pass the opening at whatever height it arrived at.
 
 So the path ahead is searched for a *gate*: a point with mapped obstacles on both sides
-(across the path, within ``gate_half_width_m``) whose vertical tube — radius + clearance
-above and below — the sensor has not seen: going up or down from the point, the first
-voxel that is not free is unknown rather than occupied.  The vehicle stops ``standoff_m``
-short of the gate and nods while looking at it: it rises and comes back, then sinks and
-comes back, by what each unseen side of the tube needs from that distance, as far as the
-mapped obstacles and the bounds leave room.  What it sees goes into the map; a sill or
-lintel found blocks the path, and the planner moves the path away from it.  A gate is
-looked at once at each height
+(across the path, within ``gate_half_width_m``, at its height or up to half the tube above
+or below it: a descent along a wall maps an opening's sides down to the vehicle's height,
+not the path's) whose vertical tube — radius + clearance above and below — the sensor has
+not seen: going up or down from the point, the first voxel that is not free is unknown
+rather than occupied.  The vehicle stops ``standoff_m`` short of the gate and nods while
+looking at it: it rises and comes back, then sinks and comes back, until the band it sees
+from that distance has covered each unseen side of the tube about the gate's own height
+(a path descending to the gate has its tube below the anchor), as far as the mapped
+obstacles and the bounds leave room.  What it sees goes into the map; a sill or lintel
+found blocks the path, and the planner moves the path away from it.  A gate is looked at
+once at each height
 (``memory_m``, ``memory_dz_m``).
 
 The nod is blind straight up and down (the sensor looks ahead): its room is taken from
@@ -178,15 +181,23 @@ class VerticalLook:
     def _between_obstacles(
         self, points_W: NDArray[np.float64], tangents_W: NDArray[np.float64], geometry: BoxGeometry
     ) -> NDArray[np.bool_]:
-        """Which points have a mapped obstacle on both sides, across the path."""
+        """Which points have a mapped obstacle on both sides, across the path, at the
+        path's height or up to half the tube above or below it (the side of an opening may
+        be mapped only from a little above or below the path: a descent along a wall maps
+        the sides of an opening down to its own height, not to the path's)."""
         across = np.stack([-tangents_W[:, 1], tangents_W[:, 0], np.zeros(len(tangents_W))], 1)
         norm = np.linalg.norm(across, axis=1, keepdims=True)
         across /= np.maximum(norm, 1e-6)  # a vertical tangent has no across: masked below
         k = np.arange(1, int(self.config.gate_half_width_m / _STEP_M) + 1) * _STEP_M
+        heights = np.array([0.0, 0.5, -0.5]) * self.tube_m
         sides = []
         for sign in (1.0, -1.0):
-            probes = points_W[:, None, :] + sign * k[None, :, None] * across[:, None, :]
-            d = geometry.signed_distance(probes.reshape(-1, 3)).reshape(len(points_W), len(k))
+            probes = (
+                points_W[:, None, None, :]
+                + sign * k[None, :, None, None] * across[:, None, None, :]
+            )
+            probes = probes + heights[None, None, :, None] * np.array([0.0, 0.0, 1.0])
+            d = geometry.signed_distance(probes.reshape(-1, 3)).reshape(len(points_W), -1)
             sides.append(np.any(d < 0.5 * _STEP_M, axis=1))
         return sides[0] & sides[1] & (norm[:, 0] > 1e-6)
 
@@ -217,12 +228,20 @@ class VerticalLook:
         gate_W = run_W[0]
         self.looked_W = np.vstack([self.looked_W, run_W])
         distance = float(np.linalg.norm((gate_W - anchor_W)[:2]))
+        # the band seen from the anchor must reach the tube's top and bottom, about the
+        # gate's height (a path that descends to the gate has its tube below the anchor)
         need = self.tube_m + cfg.margin_m - self.tan_half_vfov * distance
-        if need <= 0:
+        rise = float(gate_W[2] - anchor_W[2])
+        need_up, need_down = need + rise, need - rise
+        if max(need_up, need_down) <= 0:
             return None
         unseen_up, unseen_down = self._tube_unseen(gate_W)
-        up = self._room(anchor_W, need, 1.0, geometry) if unseen_up else 0.0
-        down = self._room(anchor_W, need, -1.0, geometry) if unseen_down else 0.0
+        up = self._room(anchor_W, need_up, 1.0, geometry) if unseen_up and need_up > 0 else 0.0
+        down = (
+            self._room(anchor_W, need_down, -1.0, geometry)
+            if unseen_down and need_down > 0
+            else 0.0
+        )
         if max(up, down) < _STEP_M:
             return None
         self.n_nods += 1

@@ -113,3 +113,23 @@ def test_bad_config_is_refused() -> None:
         LookConfig(standoff_m=0.0)
     with pytest.raises(ValueError, match="min_ahead_m"):
         LookConfig(min_ahead_m=6.0)
+
+
+def test_a_gate_below_the_anchor_is_looked_at_about_its_own_height() -> None:
+    # the path descends 1 m to the opening: its tube is below the anchor, so the nod goes
+    # down by the tube's depth below the anchor less what the band already reaches
+    v = look()
+    anchor, run = np.array([6.5, 0.0, 4.0]), np.array([[10.0, 0.0, 3.0]])
+    nod = v.plan_nod(0.0, anchor, run, geometry())
+    assert nod is not None
+    band = 3.5 * math.tan(math.radians(7.5))
+    assert math.isclose(nod.down_m, 1.0 + 1.0 + v.config.margin_m - band)
+    assert nod.up_m == 0.0  # the band from 1 m above the gate reaches over its tube
+
+
+def test_an_opening_whose_sides_are_mapped_from_just_above_the_path_is_a_gate() -> None:
+    # the posts seen only from 3.3 m up (a descent along the wall mapped them to its height)
+    lo, hi = POSTS_LO + np.array([0.0, 0.0, 3.3]), POSTS_HI
+    assert look().find_gate(PATH, ALONG, geometry(lo, hi)) is not None
+    high = POSTS_LO + np.array([0.0, 0.0, 4.0])  # a metre up: beside something else
+    assert look().find_gate(PATH, ALONG, geometry(high, hi)) is None
