@@ -267,21 +267,19 @@ class _Run:
                     )
                 )
             distance = nav.distance_to_goal(position)
-            if distance < cfg.goal_tolerance_m:
-                last = self.leg == len(self.legs) - 1
+            if self.leg == len(self.legs) - 1:  # the timers restart whenever it leaves
                 speed = float(np.linalg.norm(state.velocity_W))
-                if last and arrival.update(now, distance, speed):
+                if arrival.update(now, distance, speed):
                     r.status, r.time_s = "REACHED", now - t_start
                     r.reason = nav.goal_note
                     self._say(f"{now - t_start:6.1f} s  REACHED the goal")
                     if cfg.land_at_end:
                         await self._finish(clock, "land", position)
                     return
-                if not last:
-                    self.leg += 1
-                    self._say(f"{now - t_start:6.1f} s  waypoint {self.leg} reached")
-                    nav.set_goal(self.legs[self.leg])
-            else:
+            elif distance < cfg.goal_tolerance_m:
+                self.leg += 1
+                self._say(f"{now - t_start:6.1f} s  waypoint {self.leg} reached")
+                nav.set_goal(self.legs[self.leg])
                 arrival.reset()
             unreachable = nav.unreachable(now)
             if unreachable is not None:
