@@ -52,7 +52,8 @@ _END_SHORT_M = 0.25  # the reference comes to rest this short of the end ...
 _HOLD_END_M, _HOLD_SLOW_M_S = 0.5, 0.5  # ... and holds it from this near, this slow
 _APPROACH_M, _APPROACH_MIN_M_S = 1.0, 0.15  # the final approach to an end close to rock
 _OVERSHOOT_M = 0.5  # PX4 SITL overshoots a stop from cruise by up to this much
-_MOVING_M_S = 0.3  # slower, the way the vehicle goes is the path's
+_MOVING_M_S = 0.3  # slower, the way the vehicle goes is the path's, and it is at rest
+_REST_S = 2.0  # or it is at rest this long after the reference stopped
 _AWAY_M = 0.5  # a back-off turns from the first path point at least this far sideways
 _STEEP_RAD = math.radians(60.0)  # a path steeper than this has no heading to stop for
 
@@ -105,6 +106,8 @@ class PathFollower:
         self._backoff: BackOff | None = None
         self.wants_plan = False
         """A back-off has ended: plan again from here (the replanner resets it)."""
+        self.holding_end = False
+        """The set point is the path's end (a refresh would only restart the approach)."""
         self.path_W = np.zeros((0, 3))
         self._s = np.zeros(0)
         self._low_s = np.zeros(0)
@@ -113,6 +116,7 @@ class PathFollower:
         self._s_ref = 0.0
         self._s_proj = 0.0
         self._v_ref = 0.0
+        self._rest_since: float | None = None
         self._fresh = False
         self._heading = 0.0
         self._unseen_W: NDArray[np.float64] | None = None
@@ -129,7 +133,8 @@ class PathFollower:
         (flown at ``low_clearance_speed_m_s``); ``end_clearance_m`` is the clearance at its
         end [m]: an end closer to rock than the wanted clearance and PX4's overshoot of a
         stop (``_OVERSHOOT_M``) is approached at half of it per second (between
-        ``_APPROACH_MIN_M_S`` and the low-clearance speed), so a lag cannot overshoot."""
+        ``_APPROACH_MIN_M_S`` and the low-clearance speed), braked into harder by as much
+        as the vehicle runs faster than the braking curve, so a lag cannot overshoot."""
         self.path_W = path_W
         self._s = arc_lengths(path_W)
         self._s_ref = 0.0
@@ -137,6 +142,7 @@ class PathFollower:
         self._fresh = True
         self._low_s = np.zeros(0) if low_s is None else np.sort(low_s)
         self._hold_s = None
+        self.holding_end = False
         cfg = self.config
         slow = np.clip(0.5 * end_clearance_m, _APPROACH_MIN_M_S, cfg.low_clearance_speed_m_s)
         near = end_clearance_m < cfg.clearance_m + _OVERSHOOT_M
@@ -170,7 +176,7 @@ class PathFollower:
     def _tangent(self, s: float) -> NDArray[np.float64]:
         return tangent(self.path_W, self._s, s)
 
-    def _speed_limit(self, position_W: NDArray[np.float64], yaw_rad: float) -> float:
+    def _speed_limit(self, position_W: NDArray[np.float64], yaw_rad: float, along: float) -> float:
         cfg = self.config
         s_end = float(self._s[-1])
         a = cfg.accel_m_s2
@@ -181,7 +187,9 @@ class PathFollower:
         if self._approach_m_s is not None:  # PX4 lags: its excess speed is braked late
             v_app, a_app = self._approach_m_s, 0.5 * a
             free = max(to_end - _APPROACH_M, 0.0) + v_app * PX4_LAG_S + v_app**2 / (2 * a_app)
-            limit = min(limit, stopping_speed_m_s(free, a_app, PX4_LAG_S))
+            brake = stopping_speed_m_s(free, a_app, PX4_LAG_S)
+            brake -= max(along - brake, 0.0)  # PX4 lags a braking reference: lower it as much
+            limit = min(limit, max(brake, 0.0))
         sensing = max(self.sensor.max_range_m - cfg.stop_margin_m, 0.5)
         limit = min(limit, math.sqrt(2.0 * a * sensing))
         # turns ahead: v_i <= sqrt(a_lat / curvature_i), reachable by braking from here
@@ -300,14 +308,14 @@ class PathFollower:
         self._s_proj = project(self.path_W, self._s, position_W, self._s_proj)
         self._gate = self._next_gate(geometry) if self.is_narrow else None
         self._blind = self._next_blind(position_W) if self._blind_look is not None else None
+        along = float(velocity_W @ self._tangent(self._s_proj))  # the vehicle's speed its way
         if self._fresh:  # a new path runs on only as fast as the vehicle already goes its way
             # and its reference starts where the vehicle is; later the vehicle does not drag
             # it along when it runs ahead (lagging a braking reference): PX4's position
             # loop then pulls it back, braking it harder than its velocity loop alone
             self._s_ref = max(self._s_ref, self._s_proj)
-            along = float(velocity_W @ self._tangent(self._s_proj))
             self._v_ref, self._fresh = min(self._v_ref, max(along, 0.0)), False
-        limit = self._speed_limit(position_W, yaw_rad)
+        limit = self._speed_limit(position_W, yaw_rad, along)
         if geometry is not None:  # stop short of rock the way it goes (or the path goes)
             speed = float(np.linalg.norm(velocity_W))
             way = velocity_W / speed if speed > _MOVING_M_S else self._tangent(self._s_ref)
@@ -335,12 +343,18 @@ class PathFollower:
         holding = to_end <= _MIN_LEAD_M or (to_end <= _HOLD_END_M and slow)
         if holding:
             self._s_ref = end
+        self.holding_end = holding and self._hold_s is None
         target = self._point_at(self._s_ref)
-        if (
-            self._gate is not None
-            and self._v_ref < 0.05
-            and float(np.linalg.norm(velocity_W)) < 0.3
-        ):
+        # at rest to look: the reference stopped, and the vehicle too (or as near as PX4's
+        # drifting estimate lets it come: its velocity holding a set point stays tenths)
+        if self._v_ref >= 0.05:
+            self._rest_since = None
+        elif self._rest_since is None:
+            self._rest_since = now_s
+        since = self._rest_since
+        still = float(np.linalg.norm(velocity_W)) < _MOVING_M_S
+        at_rest = since is not None and (still or now_s - since >= _REST_S)
+        if self._gate is not None and at_rest:
             assert self._look is not None and geometry is not None
             self._nod = self._look.plan_nod(now_s, target, self._gate[1], geometry)
             self._gate = None
@@ -349,8 +363,7 @@ class PathFollower:
         if (
             self._blind is not None
             and not self._blind[4]
-            and self._v_ref < 0.05
-            and float(np.linalg.norm(velocity_W)) < 0.3
+            and at_rest
             and geometry is not None
         ):
             assert self._blind_look is not None

@@ -2,8 +2,10 @@
 
 A plan is due when there is no path (at most every ``min_replan_interval_s``), when the
 map changed and the rest of the path lost its clearance (at once), and ``refresh_s``
-after the last one.  It runs beside the control tick (``outcrop.flight.plan_worker``, one
-at a time, abandoned at ``plan_deadline_s``) on a snapshot of the boxes near the vehicle
+after the last one (not while the vehicle holds the path's end: a new path from there
+would restart the approach, or leave a goal beside rock to come back to it).  It runs
+beside the control tick (``outcrop.flight.plan_worker``, one at a time, abandoned at
+``plan_deadline_s``) on a snapshot of the boxes near the vehicle
 (``outcrop.flight.replan``: the wanted clearance where it fits, down to the floor where
 it does not); meanwhile the path follower runs on along the current path, holding short
 of where the newest map blocks it.  A finished plan is taken at the next tick: flown,
@@ -179,6 +181,8 @@ class Replanner:
             trigger = "blocked"
         elif self._follower.wants_plan:  # backed off to look where the path went
             trigger = "looked"
+        elif self._follower.holding_end:  # arriving: a new path would restart the approach
+            trigger = None
         else:
             trigger = "refresh" if since >= cfg.refresh_s else None
         if trigger is not None:

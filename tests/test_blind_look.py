@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 
 from outcrop.flight.blind_look import BackOff, BlindConfig, BlindLook
-from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
+from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, body_to_world
+from outcrop.flight.live_map import LiveMap
 from outcrop.flight.looked_at import LookedAt
+from outcrop.flight.navigator_config import NavigatorConfig
+from outcrop.flight.path_follower import PathFollower
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.mapping.occupancy_types import MappingConfig
 from outcrop.perception.frame import SENSORS
@@ -135,3 +138,29 @@ def test_the_config_is_checked() -> None:
             seen_map(), lambda p: np.ones(len(p), bool), LO, HI, 0.35, 0.75, math.radians(5.0),
             BlindConfig(margin_deg=9.0),
         )  # fmt: skip
+
+
+def test_a_vehicle_held_against_a_drift_backs_off_once_its_reference_has_rested() -> None:
+    sensor = DepthSensorConfig().sensor()
+    config = NavigatorConfig(vehicle_radius_m=0.35, clearance_m=0.75)
+    live = LiveMap(sensor, 0.1, False)
+    wall = BoxGeometry(np.array([[6.0, -5.0, 0.0]]), np.array([[6.3, 5.0, 6.0]]), 2.0)
+    start = np.array([4.0, 0.0, 3.4])
+    began = []
+    # PX4's velocity reads 0.4 m/s while it holds against its estimate's drift: the
+    # vehicle counts as at rest once the reference has rested 2 s
+    for velocity in (np.zeros(3), np.array([0.0, 0.4, 0.0])):
+        follower = PathFollower(config, sensor, 2.0, False, live, None, blind_look())
+        follower.set_path(np.array([start, [4.6, 0.0, 1.4]]))  # 73° down into unseen space
+        at, rested, backing = start.copy(), None, None
+        for k in range(100):  # the vehicle is where it is sent
+            sent = follower.follow(k * 0.05, at, velocity, 0.0, 0.05, wall, None).position_W
+            if rested is None and k > 0 and np.allclose(sent, at):
+                rested = k * 0.05  # stopped short of the blind point
+            if backing is None and sent[0] < at[0] - 1e-3:
+                backing = k * 0.05  # backing away from it, level
+                assert math.isclose(sent[2], at[2])
+            at = sent
+        assert rested is not None and backing is not None
+        began.append(backing - rested)
+    assert began[0] < 0.2 and 1.9 < began[1] < 2.3

@@ -124,11 +124,12 @@ def test_a_wide_sensor_does_not_dive_blind_onto_a_sill() -> None:
     """Taken off 1.35 m in front of a wall at 3.8 m, above an opening 2.1 m across whose
     lintel is at 2.65 m: the plan dives under the lintel toward a sill the camera has not
     seen (flown at speed the vehicle passed 0.21 m from it).  Nothing behind the vehicle
-    was seen (it took off there), so it cannot back off: it stops and crawls down."""
+    was seen (it took off there), so it cannot back off there: it stops and crawls down
+    (later, with seen space behind it, it may back off a little to look)."""
     scene = wall_scene(2.1, goal=(9.5, 2.0, 3.8), opening_z_m=1.6, start=(4.4, -0.2, 3.8))
-    result, sim, nav = fly(scene, scene.goal_W)
+    result, sim, _ = fly(scene, scene.goal_W)
     assert result.status == "REACHED", result.reason
-    assert sim.crash is None and nav.n_backoffs == 0
+    assert sim.crash is None
     # well clear of the dive's 0.21 m, though PX4's drift (here up to 0.66 m/s toward the
     # wall) presses it closer to the wall than the wanted 0.5 m while it crawls down
     assert result.min_clearance_m is not None and result.min_clearance_m >= 0.25

@@ -159,3 +159,14 @@ def test_the_navigator_config_refuses_what_it_cannot_fly() -> None:
         with pytest.raises(ValueError, match=next(iter(bad))):
             NavigatorConfig(clearance_m=0.5, **bad)
     assert NavigatorConfig(tracking_margin_m=0.0).tracking_margin_m == 0.0
+
+
+def test_holding_the_end_of_its_path_the_vehicle_gets_no_refresh() -> None:
+    # a new path from the goal's tolerance would restart the approach (beside rock: leave
+    # it straight away and come back); only a blocked path is planned again there
+    for goal, refreshed in (([0.2, 0.0, 2.0], False), ([10.0, 0.0, 2.0], True)):
+        nav = navigator()
+        nav.set_goal(goal)
+        assert nav.update(0.0, HERE, np.zeros(3), 0.0, 0.05).plan is not None
+        plans = [nav.update(t, HERE, np.zeros(3), 0.0, 0.05).plan for t in (1.05, 2.1, 3.15)]
+        assert any(p is not None and p.trigger == "refresh" for p in plans) == refreshed

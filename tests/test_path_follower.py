@@ -83,10 +83,16 @@ def test_on_a_steep_climb_the_sensor_looks_where_the_path_drifts_not_where_it_lo
     assert abs(command.yaw_rad) < 1e-9  # keeps the one it had
 
 
+_WIDE = (  # config, sensor, cruise speed, is narrow
+    NavigatorConfig(vehicle_radius_m=0.35, clearance_m=0.5),
+    DepthSensorConfig().sensor(),
+    2.0,
+    False,
+)
+
+
 def wide_follower(path_W: np.ndarray) -> PathFollower:
-    sensor = DepthSensorConfig().sensor()
-    config = NavigatorConfig(vehicle_radius_m=0.35, clearance_m=0.5)
-    follower = PathFollower(config, sensor, 2.0, False, LiveMap(sensor, 0.1, False), None)
+    follower = PathFollower(*_WIDE, LiveMap(_WIDE[1], 0.1, False), None)
     follower.set_path(path_W)
     return follower
 
@@ -160,3 +166,19 @@ def test_a_wide_sensor_does_not_stop_to_turn_on_a_near_vertical_descent() -> Non
         )
         speed, yaw = max(speed, float(np.linalg.norm(command.velocity_W))), command.yaw_rad
     assert speed > 0.2 and math.isclose(yaw, math.pi / 2)
+
+
+def test_braking_into_an_end_beside_rock_a_vehicle_faster_than_its_reference_gets_less() -> None:
+    end = START + [4.0, 0.0, 0.0]
+    at = end - [2.5, 0.0, 0.0]  # 2.5 m short of an end 0.2 m from rock
+    speeds = []
+    for along in (1.0, 1.6):  # on the braking curve (1.35 m/s here), or 0.25 m/s above it
+        follower = PathFollower(*_WIDE, LiveMap(_WIDE[1], 0.1, False), None)
+        follower.set_path(np.array([START, end]), end_clearance_m=0.2)
+        for tick in range(40):
+            v = np.array([along, 0.0, 0.0])
+            command = follower.follow(tick * 0.05, at, v, 0.0, 0.05, NONE, None)
+        speeds.append(float(np.linalg.norm(command.velocity_W)))
+    # PX4 lags a braking reference: one lower by the vehicle's excess speed brakes it harder
+    assert math.isclose(speeds[0], 1.35, abs_tol=0.02)
+    assert math.isclose(speeds[1], speeds[0] - 0.25, abs_tol=0.02)
