@@ -397,7 +397,7 @@ class PathFollower:
         dz, vz = nod.offset(now_s)
         if nod.is_done(now_s):
             self._nod = None
-            self._v_ref = 0.0
+            self._v_ref, self._rest_since = 0.0, None
         to_gate = nod.gate_W - position_W
         yaw = math.atan2(to_gate[1], to_gate[0])
         up = np.array([0.0, 0.0, 1.0])
@@ -412,7 +412,7 @@ class PathFollower:
         target, velocity = back.point(now_s)
         if back.is_done(now_s, position_W):
             self._backoff = None
-            self._v_ref = 0.0
+            self._v_ref, self._rest_since = 0.0, None
             self.wants_plan = True
         to_blind = back.blind_W - position_W
         if float(np.linalg.norm(to_blind[:2])) > 0.3:
