@@ -308,6 +308,7 @@ class PathFollower:
         self._s_proj = project(self.path_W, self._s, position_W, self._s_proj)
         self._gate = self._next_gate(geometry) if self.is_narrow else None
         self._blind = self._next_blind(position_W) if self._blind_look is not None else None
+        speed = float(np.linalg.norm(velocity_W))
         along = float(velocity_W @ self._tangent(self._s_proj))  # the vehicle's speed its way
         if self._fresh:  # a new path runs on only as fast as the vehicle already goes its way
             # and its reference starts where the vehicle is; later the vehicle does not drag
@@ -317,7 +318,6 @@ class PathFollower:
             self._v_ref, self._fresh = min(self._v_ref, max(along, 0.0)), False
         limit = self._speed_limit(position_W, yaw_rad, along)
         if geometry is not None:  # stop short of rock the way it goes (or the path goes)
-            speed = float(np.linalg.norm(velocity_W))
             way = velocity_W / speed if speed > _MOVING_M_S else self._tangent(self._s_ref)
             stop = stopping_limit_m_s(geometry, position_W, way, cfg, self.cruise_speed_m_s)
             limit = min(limit, stop)
@@ -339,7 +339,7 @@ class PathFollower:
         # position assist then close the whole error, along the path too: PX4's drift
         # stalls a slow approach; one close to rock stays slow)
         to_end = end - self._s_proj
-        slow = float(np.linalg.norm(velocity_W)) < _HOLD_SLOW_M_S and self._approach_m_s is None
+        slow = speed < _HOLD_SLOW_M_S and self._approach_m_s is None
         holding = to_end <= _MIN_LEAD_M or (to_end <= _HOLD_END_M and slow)
         if holding:
             self._s_ref = end
@@ -352,8 +352,7 @@ class PathFollower:
         elif self._rest_since is None:
             self._rest_since = now_s
         since = self._rest_since
-        still = float(np.linalg.norm(velocity_W)) < _MOVING_M_S
-        at_rest = since is not None and (still or now_s - since >= _REST_S)
+        at_rest = since is not None and (speed < _MOVING_M_S or now_s - since >= _REST_S)
         if self._gate is not None and at_rest:
             assert self._look is not None and geometry is not None
             self._nod = self._look.plan_nod(now_s, target, self._gate[1], geometry)
