@@ -17,17 +17,16 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	rm -rf out/demo/flight
-	$(VENV)/bin/outcrop fly --out out/demo/flight --json out/demo/flight.json
+	$(VENV)/bin/outcrop fly --out out/demo/flight --json out/demo/flight.json --force
 	@echo "wrote the recording and its pictures to out/demo/flight/"
 
 test: $(STAMP)
 	$(VENV)/bin/pytest -q
 
 bench: $(STAMP)
-	$(VENV)/bin/outcrop bench planners --seeds 20 --out out/bench
-	$(VENV)/bin/outcrop bench mapping --out out/bench
-	$(VENV)/bin/outcrop bench flight --seeds 20 --out out/bench
+	$(VENV)/bin/outcrop bench planners --seeds 20 --out out/bench --force
+	$(VENV)/bin/outcrop bench mapping --out out/bench --force
+	$(VENV)/bin/outcrop bench flight --seeds 20 --out out/bench --force
 
 clean:
 	rm -rf out .pytest_cache .mypy_cache .ruff_cache

@@ -157,7 +157,9 @@ class VehicleLink(MavsdkSession):
         return _frozen_vector(found[0])
 
     async def arm(self) -> None:
-        """Arm the motors. Raises LinkError with MAVSDK's result (e.g. COMMAND_DENIED)."""
+        """Arm the motors, alone on the link (:meth:`check_alone`). Raises LinkError with
+        MAVSDK's result (e.g. COMMAND_DENIED), or ``"TWO_VEHICLES"``."""
+        await self.check_alone()
         await self._request("arm", self._action.arm())
 
     async def disarm(self) -> None:

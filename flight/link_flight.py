@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
+from outcrop.flight.interruption import unless_interrupted
 from outcrop.flight.link import VehicleLink
 from outcrop.flight.mission import Mission
 from outcrop.flight.recording import FlightRecorder
@@ -35,11 +36,17 @@ async def fly_over_link(
     progress: Progress | None = print_progress,
 ) -> FlightResult:
     """Connect MAVSDK to ``url`` and fly ``mission`` (see :func:`fly_mission`); LINK_LOST
-    when nobody answers within ``connect_timeout_s``."""
+    when nobody answers within ``connect_timeout_s``, INTERRUPTED when ``interrupt`` says
+    so meanwhile."""
+    connecting = VehicleLink.connect(url, connect_timeout_s)
     try:
-        link = await VehicleLink.connect(url, connect_timeout_s)
+        link, why = await unless_interrupted(
+            connecting, interrupt or _never, 1.0 / config.control_rate_hz
+        )
     except LinkError as exc:
         return FlightResult("LINK_LOST", str(exc))
+    if link is None:
+        return FlightResult("INTERRUPTED", f"{why} before take-off")
 
     def tick(_now_s: float) -> None:  # the watchdog runs from the first offboard tick on
         if link.watchdog_running:
@@ -55,3 +62,7 @@ async def fly_over_link(
         )  # fmt: skip
     finally:
         await link.close()
+
+
+def _never() -> None:
+    """No interrupt."""

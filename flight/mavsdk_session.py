@@ -5,22 +5,41 @@ requests with a timeout and polls for states, turning every failure into a
 :class:`~outcrop.flight.vehicle.LinkError` that carries the name of the MAVSDK result that
 caused it; :class:`outcrop.flight.link.VehicleLink` builds the vehicle's commands and
 telemetry on it.  With ``link``, the only modules that import ``mavsdk``.
+
+From the connection on, it watches the vehicle's LOCAL_POSITION_NED stream for a second
+vehicle answering on the same link (two simulators on one port share system id 1, and
+their streams mix into one): :meth:`MavsdkSession.check_alone`, before arming, refuses
+when there are two autopilot system ids or the stream contradicts itself
+(:class:`StreamCheck`).
 """
 
 from __future__ import annotations
 
 import asyncio
+import json
 import math
+import time
+from collections import deque
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from outcrop.flight.vehicle import TAKEOFF_TOLERANCE_M, LinkError
 
-__all__ = ["LinkConfig", "MavsdkSession", "quiet_mavsdk_log"]
+__all__ = ["ALONE_WINDOW_S", "LinkConfig", "MavsdkSession", "StreamCheck", "quiet_mavsdk_log"]
 
 T = TypeVar("T")
 S = TypeVar("S", bound="MavsdkSession")
+
+ALONE_WINDOW_S = 1.0
+"""How long the position stream is watched from the connection on before the first arm,
+for a second vehicle on the link [s] (a flight warms up and waits for the vehicle's health
+meanwhile: it starts no later)."""
+_JUMP_M = 0.5  # a position further than the velocity takes it, by this, is a jump [m]
+_RECENT = 20  # steps of the stream looked at (2 s of PX4's 10 Hz LOCAL_POSITION_NED)
 
 
 def quiet_mavsdk_log() -> None:
@@ -73,6 +92,36 @@ def _result_name(error: Exception) -> str:
     return text.rsplit(":", 1)[-1].strip() or type(error).__name__
 
 
+class StreamCheck:
+    """Whether one position stream comes from two vehicles: over its last ``_RECENT``
+    steps, its time going back more than once (two clocks interleaved; a reboot goes back
+    once), or its position jumping more than once farther than the velocity takes it in
+    the time between (two places; an estimator's reset jumps once)."""
+
+    def __init__(self) -> None:
+        self._last: tuple[float, NDArray[np.float64], float] | None = None
+        self._steps: deque[tuple[bool, float]] = deque(maxlen=_RECENT)  # (back, jump [m])
+
+    def add(self, t_s: float, position: ArrayLike, velocity: ArrayLike) -> None:
+        """One sample: the vehicle's time [s], position [m] and velocity [m/s] (any frame)."""
+        p, speed = np.asarray(position, dtype=float), float(np.linalg.norm(velocity))
+        if self._last is not None:
+            t0, p0, speed0 = self._last
+            d = float(np.linalg.norm(p - p0))
+            jump = d if d > max(speed, speed0) * abs(t_s - t0) + _JUMP_M else 0.0
+            self._steps.append((t_s < t0, jump))
+        self._last = (t_s, p, speed)
+
+    def verdict(self) -> str | None:
+        """What says two vehicles answer, None while nothing does."""
+        if sum(back for back, _ in self._steps) >= 2:
+            return "its position stream's clock jumps back and forth"
+        jumps = [jump for _, jump in self._steps if jump > 0.0]
+        if len(jumps) >= 2:
+            return f"its position jumps back and forth by {max(jumps):.1f} m"
+        return None
+
+
 class MavsdkSession:
     """One MAVSDK instance connected to one autopilot.
 
@@ -94,6 +143,9 @@ class MavsdkSession:
         self._url = url
         self.config = config
         self._is_closed = False
+        self._stream = StreamCheck()
+        self._watch: asyncio.Task[None] | None = None
+        self._watch_since = time.monotonic()
 
     # ------------------------------------------------------------------ lifecycle
     @classmethod
@@ -156,15 +208,51 @@ class MavsdkSession:
                     f"no autopilot answered on {url} within {timeout_s:g} s", "NO_AUTOPILOT"
                 ) from error
             raise
-        return cls(mavsdk_instance, system, handle, url, config)
+        session = cls(mavsdk_instance, system, handle, url, config)
+        session._watch = asyncio.ensure_future(session._watch_positions())
+        await asyncio.sleep(0)  # it subscribes now: the stream is watched from here on
+        return session
 
     async def close(self) -> None:
         """Release MAVSDK (stops all traffic to the vehicle). Idempotent."""
         if self._is_closed:
             return
         self._is_closed = True
+        if self._watch is not None:  # its subscription ends before MAVSDK goes
+            self._watch.cancel()
+            await asyncio.wait({self._watch})
         self._release()
         self._mavsdk.destroy()
+
+    async def _watch_positions(self) -> None:
+        """Feed the LOCAL_POSITION_NED stream to the session's :class:`StreamCheck`."""
+        from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+
+        self._watch_since = time.monotonic()
+        async for msg in MavlinkDirectAsync(self._system).subscribe_message("LOCAL_POSITION_NED"):
+            try:
+                f = json.loads(msg.fields_json)
+                sample = (f["x"], f["y"], f["z"]), (f["vx"], f["vy"], f["vz"])
+                self._stream.add(float(f["time_boot_ms"]) / 1e3, *sample)
+            except (ValueError, KeyError, TypeError):
+                continue  # not a sample: no evidence either way
+
+    async def check_alone(self) -> None:
+        """Raise LinkError ``"TWO_VEHICLES"`` when a second vehicle answers on the link:
+        two autopilot system ids, or a position stream that contradicts itself, watched
+        for ``ALONE_WINDOW_S`` since the connection (the rest of it is waited for)."""
+        if self._watch is None:
+            return
+        await asyncio.sleep(max(0.05, self._watch_since + ALONE_WINDOW_S - time.monotonic()))
+        systems = await self._mavsdk.get_systems()
+        ids = [await s.get_system_id() for s in systems if await s.has_autopilot()]
+        why = f"system ids {', '.join(map(str, sorted(ids)))}" if len(ids) > 1 else None
+        why = why or self._stream.verdict()
+        if why is not None:
+            raise LinkError(
+                f"two vehicles answer on {self._url} ({why}): stop one or give each its own "
+                "port", "TWO_VEHICLES",
+            )  # fmt: skip
 
     def _release(self) -> None:
         """Let go of what is built on the session, before MAVSDK is destroyed."""

@@ -19,14 +19,15 @@ A mission file is JSON (world ENU metres)::
   beyond the vehicle radius, and the floor the planner may go down to where the wanted
   one fits nowhere [m] (``outcrop fly``'s ``--clearance-m`` and ``--min-clearance-m``
   override them; defaults 0.5 and 0.2);
-- ``sidestep``: the reactive mode's safety distance, sidestep length and side.
+- ``sidestep``: the reactive mode's safety distance, sidestep length and side (only with
+  ``"strategy": "sidestep"``).
 
-Unknown keys are an error that names the key.
+Unknown keys, keys given twice, NaN/Infinity and keys that do not apply to the strategy are
+errors that name the key.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,9 +36,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from outcrop import strict_json
+
 __all__ = ["STRATEGIES", "Mission", "MissionError", "SidestepConfig", "load_mission"]
 
 STRATEGIES = ("planner", "sidestep")
+MAX_MISSION_BYTES = 4_000_000
+"""Largest mission file read [bytes]."""
+MAX_WAYPOINTS = 10_000
 
 
 class MissionError(ValueError):
@@ -137,11 +143,9 @@ def load_mission(path: str | Path) -> Mission:
     """Read a mission file; MissionError (one line) for anything that cannot be flown."""
     p = Path(path)
     try:
-        data: Any = json.loads(p.read_text())
-    except OSError as exc:
-        raise MissionError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    except json.JSONDecodeError as exc:
-        raise MissionError(f"{p}: not JSON: {exc.msg} at line {exc.lineno}") from None
+        data: Any = strict_json.read_json(p, MAX_MISSION_BYTES, "mission file")
+    except strict_json.JsonInputError as exc:
+        raise MissionError(str(exc)) from None
     try:
         return mission_from_dict(data)
     except MissionError as exc:
@@ -157,6 +161,10 @@ def mission_from_dict(data: Any) -> Mission:
     if "waypoints" not in data:
         raise MissionError("missing key 'waypoints'")
     raw = data["waypoints"]
+    if isinstance(raw, list) and len(raw) > MAX_WAYPOINTS:
+        raise MissionError(
+            f"waypoints: {len(raw)} points, more than the {MAX_WAYPOINTS} a mission may hold"
+        )
     if not isinstance(raw, list) or not all(
         isinstance(p, list) and len(p) == 3 and all(_is_number(v) for v in p) for p in raw
     ):
@@ -167,6 +175,13 @@ def mission_from_dict(data: Any) -> Mission:
     unknown = sorted(set(side) - _SIDESTEP_KEYS)
     if unknown:
         raise MissionError(f"sidestep: unknown key {unknown[0]!r}")
+    strategy = data.get("strategy", "planner")
+    if not isinstance(strategy, str) or strategy not in STRATEGIES:
+        raise MissionError(f"strategy: expected one of {', '.join(STRATEGIES)}, got {strategy!r}")
+    if "sidestep" in data and strategy != "sidestep":
+        raise MissionError(
+            f"sidestep: applies to the sidestep strategy only, and this mission's is {strategy!r}"
+        )
     return_home = data.get("return_home", False)
     if not isinstance(return_home, bool):
         raise MissionError(f"return_home: expected true or false, got {return_home!r}")
@@ -180,7 +195,7 @@ def mission_from_dict(data: Any) -> Mission:
     return Mission(
         np.array(raw, dtype=np.float64).reshape(-1, 3),
         return_home,
-        str(data.get("strategy", "planner")),
+        strategy,
         float(speed),
         SidestepConfig(**side),
         *(None if c is None else float(c) for c in clearances),

@@ -100,6 +100,9 @@ class Navigator:
         """The speed flown where nothing else limits it [m/s]."""
         self.floor_m = min(cfg.min_clearance_m, self.clearance_m)
         """The least clearance a path may be planned with where the wanted one fits nowhere [m]."""
+        self.mapped_clearance_m = math.nan
+        """The vehicle's distance to mapped rock beyond its radius at the last update [m]
+        (NaN: no map yet)."""
         self.planner = replace(planner or PlannerConfig(), clearance_m=self.clearance_m)
         around = replace(  # a cheap try: if it fails, over or under
             self.planner,
@@ -340,8 +343,11 @@ class Navigator:
         closer to than that.  PX4's estimate drifts by tenths of a metre per second and its
         position loop lags; a set point beside rock does not hold the vehicle off it."""
         if geometry is None:
+            self.mapped_clearance_m = math.nan
             return command
-        floor = self.config.vehicle_radius_m + self.floor_m
+        radius = self.config.vehicle_radius_m
+        self.mapped_clearance_m = float(geometry.nearest_distance(position_W)) - radius
+        floor = radius + self.floor_m
         target = command.position_W
         deficit, away = _below(geometry, target, floor)
         target = target + deficit * away

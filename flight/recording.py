@@ -23,7 +23,7 @@ counter-clockwise from east.
 
 from __future__ import annotations
 
-import json
+import contextlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -34,6 +34,7 @@ from typing import IO, TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from outcrop import strict_json
 from outcrop.mapping.occupancy_types import check_points, check_vector
 from outcrop.perception.dataset_writer import DatasetWriter
 from outcrop.perception.frame import DepthFrame, SensorModel
@@ -232,9 +233,9 @@ def _read_jsonl(path: Path) -> list[dict]:
         if not text.strip():
             continue
         try:
-            obj = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{path}: line {number}: not JSON ({exc.msg})") from None
+            obj = strict_json.loads(text)
+        except strict_json.JsonInputError as exc:
+            raise ValueError(f"{path}: line {number}: {exc}") from None
         if not isinstance(obj, dict):
             raise ValueError(f"{path}: line {number}: expected a JSON object")
         out.append(obj)
@@ -272,6 +273,8 @@ class FlightRecorder:
         self._events = self._open_text(EVENTS_FILE)
         self._write(self._telemetry, ",".join(TELEMETRY_HEADER) + "\n")
         self._open = True
+        self.closed = False
+        """Finished or aborted: nothing more is written."""
 
     def _open_text(self, name: str) -> IO[str]:
         return open(self.root / name, "w")  # closed in _close_files
@@ -332,7 +335,7 @@ class FlightRecorder:
             "time_ms": round(_check_finite(time_ms, "time_ms"), 3),
             "reason": reason,
         }
-        self._write(self._plans, json.dumps(obj) + "\n")
+        self._write(self._plans, strict_json.dumps(obj) + "\n")
 
     def add_event(self, t_s: float, kind: str, cause: str) -> None:
         """Append one failsafe event to events.jsonl.
@@ -349,7 +352,7 @@ class FlightRecorder:
             "kind": _check_label(kind, "kind"),
             "cause": cause,
         }
-        self._write(self._events, json.dumps(obj) + "\n")
+        self._write(self._events, strict_json.dumps(obj) + "\n")
 
     def finish(
         self, summary: dict, occupancy: OccupancyMap, draw: Callable[[Path], object] | None = None
@@ -369,7 +372,7 @@ class FlightRecorder:
         self._check_open()
         try:
             occupancy.save(self.root / "map.bt")
-            (self.root / "flight.json").write_text(json.dumps(summary, indent=1) + "\n")
+            (self.root / "flight.json").write_text(strict_json.dumps(summary, indent=1) + "\n")
             self._close_files()
             if draw is not None:
                 draw(self.root)
@@ -377,12 +380,22 @@ class FlightRecorder:
             self.abort()
             raise
         self._writer.close()  # everything else is closed: now the marker goes
+        self.closed = True
 
-    def abort(self) -> None:
-        """Close the files and keep the INCOMPLETE marker (the flight did not end cleanly)."""
+    def abort(self, summary: dict | None = None, occupancy: OccupancyMap | None = None) -> None:
+        """Close the files and keep the INCOMPLETE marker (the flight did not end cleanly);
+        first, if given, what is known of the flight: ``summary`` as flight.json and
+        ``occupancy`` as map.bt (best effort: the recording is incomplete either way)."""
+        if summary is not None:
+            with contextlib.suppress(Exception):
+                (self.root / "flight.json").write_text(strict_json.dumps(summary, indent=1) + "\n")
+        if occupancy is not None:
+            with contextlib.suppress(Exception):
+                occupancy.save(self.root / "map.bt")
         self._close_files()
         # DatasetWriter keeps its marker when its with-block is left by an exception.
         self._writer.__exit__(RuntimeError, None, None)
+        self.closed = True
 
     def _close_files(self) -> None:
         self._open = False

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from outcrop.flight.arrival import Arrival
 from outcrop.flight.flight_config import ON_INTERRUPT, FlightConfig
 from outcrop.flight.flight_result import FlightResult
+from outcrop.flight.interruption import Interrupt, Interruptions, sigint_held
 from outcrop.flight.landing import LandingRoute, end_flight
 from outcrop.flight.mission import Mission
 from outcrop.flight.position_assist import PositionAssist
@@ -49,11 +50,11 @@ from outcrop.planning.box_geometry import BoxGeometry
 
 __all__ = ["Interrupt", "fly_mission"]
 
-Interrupt = Callable[[], str | None]
-"""Why the flight is to stop now (e.g. ``"interrupted (SIGINT)"``), None while it is not."""
-
-
 Progress = Callable[[str], None]
+_STALLED = (
+    "the control loop stalled; the set point stream was cut so PX4's offboard-loss "
+    "failsafe took over"
+)
 
 
 def print_progress(line: str) -> None:
@@ -87,8 +88,10 @@ async def fly_mission(
     tick_hook : callable, optional
         Called with the mission time every tick (the link's watchdog is fed there).
     interrupt : callable, optional
-        Asked every tick: a reason ends the flight as INTERRUPTED, the vehicle braked,
-        then landed, returned or holding (``config.on_interrupt``).
+        Asked every tick, and as often while waiting for the vehicle: a reason ends the
+        flight as INTERRUPTED, the vehicle braked, then landed, returned or holding
+        (``config.on_interrupt``); another while the flight ends cuts the ending short
+        (``outcrop.flight.interruption``).
     """
     cfg = config or FlightConfig()
     run = _Run(
@@ -117,17 +120,17 @@ class _Run:
         self.vehicle, self.clock, self.depth, self.nav = vehicle, clock, depth, navigator
         self.mission, self.cfg, self.recorder = mission, cfg, recorder
         self.clearance_probe, self.crash_probe = clearance_probe, crash_probe
-        self.progress, self.tick_hook, self.interrupt = progress, tick_hook, interrupt
-        self.supervisor = Supervisor(navigator.bounds_min_W, navigator.bounds_max_W, cfg.supervisor)
+        self.progress, self.tick_hook = progress, tick_hook
+        self.stops = Interruptions(interrupt, self._say, cfg.control_rate_hz, clock.simulated)
+        self.supervisor = Supervisor(navigator.bounds_min_W, navigator.bounds_max_W, cfg.supervisor,
+                                     getattr(navigator, "floor_m", math.nan))  # fmt: skip
         self.assist = PositionAssist(
             cfg.assist_gain_1_s, cfg.assist_limit_m_s, cfg.drift_tau_s, cfg.drift_limit_m_s
         )
         self.result = FlightResult("TIMEOUT", None)
-        self.last_frame_s = -math.inf
-        self.fuse_s = 0.0
+        self.last_frame_s, self.fuse_s = -math.inf, 0.0
         self.capture_s = 0.0  # the depth source's time for this tick's frame [s]
-        self.path_reason = "no plan yet"
-        self.t_start = 0.0
+        self.path_reason, self.t_start = "no plan yet", 0.0
         self.leg = 0
         self.low_clearance_m: float | None = None  # the low clearance of the leg flown
 
@@ -149,15 +152,8 @@ class _Run:
             await self._cruise(state)
         except LinkError as exc:
             r.time_s = self.clock.now() - self.t_start
-            r.status = "FAILSAFE" if exc.result == "STREAM_CUT" else "LINK_LOST"
-            r.reason = (
-                str(exc)
-                if exc.result != "STREAM_CUT"
-                else (
-                    "the control loop stalled; the set point stream was cut so PX4's offboard-loss "
-                    "failsafe took over"
-                )
-            )
+            cut = exc.result == "STREAM_CUT"
+            r.status, r.reason = ("FAILSAFE", _STALLED) if cut else ("LINK_LOST", str(exc))
         finally:
             self.nav.close()
         r.replans, r.fallbacks = self.nav.n_plans, self.nav.n_fallbacks
@@ -173,36 +169,54 @@ class _Run:
         return r
 
     async def _take_off(self) -> VehicleTelemetry | None:
-        cfg, v = self.cfg, self.vehicle
+        cfg, v, r, nav = self.cfg, self.vehicle, self.result, self.nav
         self._say("compiling the map and planner kernels (long only on a cold numba cache)")
-        self.nav.warm_up()  # before take-off, so that no control tick waits for a compiler
-        self.nav.use_clock(self.clock.simulated)
+        nav.warm_up()  # before take-off, so that no control tick waits for a compiler
+        with sigint_held():  # the planning process it starts leaves Ctrl-C to the flight
+            nav.use_clock(self.clock.simulated)
         self._say("waiting for the vehicle to be healthy")
-        await v.wait_healthy(cfg.health_timeout_s)
-        self.home_W = np.array(await v.home_W(cfg.health_timeout_s), dtype=np.float64)
-        self.legs = self.mission.legs(self.home_W)
-        self.result.legs_W = self.legs
-        nav = self.nav
-        need = nav.config.clearance_m if nav.floor_m is None else nav.floor_m
-        why_not = refusal(
-            self.legs, nav.bounds_min_W, nav.bounds_max_W, nav.config.vehicle_radius_m, need,
-            self.clearance_probe,
-        )  # fmt: skip
-        if why_not is not None:
-            self.result.status, self.result.reason = "REFUSED", why_not
-            return None
-        why = self.interrupt() if self.interrupt is not None else None
+        _, why = await self.stops.unless(self._ready())
+        if why is None:
+            need = nav.config.clearance_m if nav.floor_m is None else nav.floor_m
+            why_not = refusal(
+                self.legs, nav.bounds_min_W, nav.bounds_max_W, nav.config.vehicle_radius_m,
+                need, self.clearance_probe,
+            )  # fmt: skip
+            if why_not is not None:
+                r.status, r.reason = "REFUSED", why_not
+                return None
+            why = self.stops()
         if why is not None:  # before take-off: nothing to land
-            self.result.status, self.result.reason = "INTERRUPTED", f"{why} before take-off"
+            r.status, r.reason = "INTERRUPTED", f"{why} before take-off"
             return None
         altitude = float(self.legs[0, 2] - self.home_W[2])
         self._say(f"arming; taking off to {altitude:.1f} m")
-        note = await take_off(v, altitude, cfg.takeoff_timeout_s, cfg.land_timeout_s)
+        climb = take_off(v, altitude, cfg.takeoff_timeout_s, cfg.land_timeout_s)
+        note, why = await self.stops.unless(climb)
+        if why is not None:  # PX4 lands, returns or holds from where the climb got to
+            self._interrupted(self.clock.now(), why, "during the take-off")
+            await self._finish(self.clock, cfg.on_interrupt, None)
+            return None
         if note is not None:
             self._say(note)
         state = await v.telemetry()
         await v.start_offboard(state.position_W, state.yaw_enu_rad)
         return state
+
+    async def _ready(self) -> None:
+        """Wait for the vehicle's health and its home; the legs from there."""
+        v, timeout_s = self.vehicle, self.cfg.health_timeout_s
+        await v.wait_healthy(timeout_s)
+        self.home_W = np.array(await v.home_W(timeout_s), dtype=np.float64)
+        self.legs = self.result.legs_W = self.mission.legs(self.home_W)
+
+    def _interrupted(self, now: float, why: str, when: str = "") -> None:
+        """The flight is INTERRUPTED by ``why`` (``when``: in the cruise): said, recorded."""
+        r, how = self.result, self.cfg.on_interrupt
+        self.stops.heard = why
+        r.status, r.reason = "INTERRUPTED", f"{' '.join((why, when)).strip()}: {ON_INTERRUPT[how]}"
+        self._say(f"{'' if when else f'{now - self.t_start:6.1f} s  '}INTERRUPTED: {r.reason}")
+        self._event(now, "INTERRUPTED", r.reason)
 
     async def _cruise(self, state: VehicleTelemetry) -> None:
         r, cfg, nav, clock = self.result, self.cfg, self.nav, self.clock
@@ -254,18 +268,10 @@ class _Run:
             if frame_wall is not None:
                 r.latencies_s.append(sent - frame_wall - paced)
             if self.recorder is not None:
-                self.recorder.add_telemetry(
-                    TelemetryRow(
-                        now,
-                        state.position_W,
-                        state.velocity_W,
-                        state.roll_rad,
-                        state.pitch_rad,
-                        state.yaw_enu_rad,
-                        command.position_W,
-                        state.flight_mode,
-                    )
-                )
+                self.recorder.add_telemetry(TelemetryRow(
+                    now, state.position_W, state.velocity_W, state.roll_rad, state.pitch_rad,
+                    state.yaw_enu_rad, command.position_W, state.flight_mode,
+                ))  # fmt: skip
             distance = nav.distance_to_goal(position)
             if self.leg == len(self.legs) - 1:  # the timers restart whenever it leaves
                 speed = float(np.linalg.norm(state.velocity_W))
@@ -288,12 +294,10 @@ class _Run:
                 self._event(now, "UNREACHABLE", unreachable)
                 await self._finish(clock, "land", position)
                 return
-            why = self.interrupt() if self.interrupt is not None else None
+            why = self.stops()
             if why is not None:
-                r.status, r.time_s = "INTERRUPTED", now - t_start
-                r.reason = f"{why}: {ON_INTERRUPT[cfg.on_interrupt]}"
-                self._say(f"{now - t_start:6.1f} s  INTERRUPTED: {r.reason}")
-                self._event(now, "INTERRUPTED", r.reason)
+                r.time_s = now - t_start
+                self._interrupted(now, why)
                 await self._finish(clock, cfg.on_interrupt, position)
                 return
             if now >= deadline:
@@ -349,7 +353,7 @@ class _Run:
         n_events = len(self.supervisor.events)
         verdict = self.supervisor.check(
             now, position, velocity, state.battery_fraction, self.last_frame_s, self.fuse_s,
-            command.path_ok, self.path_reason,
+            command.path_ok, self.path_reason, getattr(self.nav, "mapped_clearance_m", math.nan),
         )  # fmt: skip
         for event in self.supervisor.events[n_events:]:
             self._say(f"failsafe: {event.kind}: {event.cause}")
@@ -385,10 +389,12 @@ class _Run:
         if how == "land" and position_W is not None:
             route = self.nav.landing_route(position_W, np.array(self.result.track_W).reshape(-1, 3))
         cfg = self.cfg
-        await end_flight(
+        ending = end_flight(
             self.vehicle, clock, how, route, cfg.control_rate_hz, self._say, cfg.land_timeout_s,
             self.assist, self.tick_hook, float(self.nav.bounds_min_W[2]),
         )  # fmt: skip
+        if await self.stops.end(ending, self.vehicle, how, cfg.land_timeout_s, self.result):
+            self._event(clock.now(), "INTERRUPTED", str(self.result.reason))
         crash = self.crash_probe() if self.crash_probe is not None else None
         if crash is not None and self.result.status != "CRASHED":  # on the way down
             self.result.status, self.result.reason = "CRASHED", f"{crash} ending the flight"

@@ -10,7 +10,10 @@ Checks, in order of severity:
   itself once every check passes again.  A brake that lasts ``give_up_s`` ends the
   mission (land).
 
-Every change of verdict is a :class:`SafetyEvent` with its cause, in ``events``.
+Every change of verdict is a :class:`SafetyEvent` with its cause, in ``events``; so is the
+vehicle coming closer to mapped rock than the clearance floor (``TOO_CLOSE``; the navigator
+pushes it away) and its getting clear again (``CLEAR``, once it keeps the floor plus
+``clear_margin_m``), which change no verdict.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ class SupervisorConfig:
     low_battery_fraction: float = 0.2
     give_up_s: float = 20.0
     brake_decel_m_s2: float = 2.5
+    clear_margin_m: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -62,12 +66,33 @@ class Supervisor:
     bounds_min_W: NDArray[np.float64]
     bounds_max_W: NDArray[np.float64]
     config: SupervisorConfig = field(default_factory=SupervisorConfig)
+    floor_m: float = math.nan
+    """The clearance floor [m]: closer to mapped rock is TOO_CLOSE (NaN: no such check)."""
     events: list[SafetyEvent] = field(default_factory=list)
     verdict: Verdict = Verdict.OK
     cause: str = ""
     brake_since_s: float | None = None
     stop_point_W: NDArray[np.float64] | None = None
     _key: str = ""
+    too_close: bool = False
+
+    def note_clearance(self, now_s: float, clearance_m: float, floor_m: float) -> None:
+        """An event when the vehicle's clearance from mapped rock (beyond its radius, [m];
+        NaN: unknown) falls below the floor ``floor_m``, and one when it is clear again."""
+        if not math.isfinite(clearance_m):
+            return
+        if not self.too_close and clearance_m < floor_m:
+            self.too_close = True
+            self.events.append(SafetyEvent(
+                now_s, "TOO_CLOSE",
+                f"{max(clearance_m, 0.0):.2f} m from mapped rock, below the {floor_m:g} m "
+                "clearance floor: pushing away",
+            ))  # fmt: skip
+        elif self.too_close and clearance_m >= floor_m + self.config.clear_margin_m:
+            self.too_close = False
+            self.events.append(
+                SafetyEvent(now_s, "CLEAR", f"{clearance_m:.2f} m from mapped rock again")
+            )
 
     def check(
         self,
@@ -79,8 +104,12 @@ class Supervisor:
         fuse_s: float,
         path_ok: bool,
         path_reason: str,
+        mapped_clearance_m: float = math.nan,
     ) -> Verdict:
-        """The verdict for this tick (and an event when the verdict or its reason changes)."""
+        """The verdict for this tick (and an event when the verdict or its reason changes,
+        or when ``mapped_clearance_m``, the vehicle's clearance from mapped rock beyond its
+        radius, crosses the floor: :meth:`note_clearance`)."""
+        self.note_clearance(now_s, mapped_clearance_m, self.floor_m)
         verdict, key, cause = self._verdict(
             now_s, position_W, battery_fraction, last_frame_s, fuse_s, path_ok, path_reason
         )

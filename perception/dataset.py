@@ -35,6 +35,14 @@ Decisions (see :class:`DatasetReadConfig` for the numbers):
   here: the frame holds what the sensor reported (see ``outcrop.perception.filters``).
 - A uint16 PNG cannot hold NaN or negative depth; any image that is not single-channel
   16-bit (an 8-bit PNG, a 16-bit RGB PNG) is WRONG_PIXEL_FORMAT.
+- Files stay inside the dataset folder: a depth.txt entry that resolves (symlinks followed)
+  outside the resolved folder — ``../x.png``, ``/etc/passwd``, a symlink pointing out — is
+  skipped as OUTSIDE_DATASET, its detail naming the depth.txt line and the file.
+- What a file makes the reader allocate is bounded: depth.txt and groundtruth.txt at most
+  :data:`MAX_LIST_BYTES` and :data:`MAX_FRAMES` frame lines, the image size by sensor.json's
+  limits (see :func:`~outcrop.perception.dataset_format.parse_sensor_json`), a PNG's size in
+  bytes and the size in its header before it is decoded (see :func:`read_depth_png`).  Only
+  regular files are read (a FIFO or device in the folder is not waited on).
 
 The writer (flights record with it, tests build datasets with it) is
 :class:`outcrop.perception.dataset_writer.DatasetWriter`; what both share (sensor.json, the
@@ -43,14 +51,14 @@ INCOMPLETE marker, :class:`DatasetError`) is in :mod:`outcrop.perception.dataset
 
 from __future__ import annotations
 
-import enum
+import errno
 import math
+import stat
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -60,10 +68,18 @@ from outcrop.perception.dataset_format import (
     DatasetSensor,
     read_sensor_json,
 )
+from outcrop.perception.depth_png import (
+    DepthImageError,
+    SkipReason,
+    read_depth_png,
+    read_regular_file,
+)
 from outcrop.perception.frame import DepthFrame, radial_to_depth
 from outcrop.perception.poses import PoseTable, read_groundtruth
 
 __all__ = [
+    "MAX_FRAMES",
+    "MAX_LIST_BYTES",
     "DatasetReadConfig",
     "DatasetSummary",
     "DepthDataset",
@@ -74,31 +90,11 @@ __all__ = [
     "read_depth_png",
 ]
 
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-_UINT16_NO_READING = 65535  # saturated / invalid marker (7-Scenes, some Kinect tools)
-
-
-class SkipReason(enum.Enum):
-    """Why one depth frame was skipped; the value is a short human-readable phrase."""
-
-    MALFORMED_LINE = "malformed depth.txt line"
-    UNORDERED_TIMESTAMP = "timestamp not after an earlier frame's"
-    NO_POSE = "no pose within tolerance"
-    NON_UNIT_QUATERNION = "non-unit quaternion"
-    NON_FINITE_POSE = "non-finite pose"
-    MISSING_FILE = "depth file missing"
-    UNREADABLE_PNG = "unreadable or truncated PNG"
-    WRONG_PIXEL_FORMAT = "not a single-channel 16-bit image"
-    WRONG_SIZE = "image size differs from sensor.json"
-
-
-class DepthImageError(ValueError):
-    """One depth image cannot be used; ``reason`` says why (a :class:`SkipReason`)."""
-
-    def __init__(self, reason: SkipReason, detail: str) -> None:
-        super().__init__(f"{reason.value}: {detail}")
-        self.reason = reason
-        self.detail = detail
+MAX_LIST_BYTES = 32_000_000
+"""Largest depth.txt and groundtruth.txt read [bytes] (a 1-hour recording at 30 Hz: ~4 MB)."""
+MAX_FRAMES = 1_000_000
+"""Most frame lines in depth.txt (9 hours at 30 Hz)."""
+_MAX_PATH_CHARS = 4096  # PATH_MAX of Linux; a longer depth.txt path is a malformed line
 
 
 @dataclass(frozen=True)
@@ -170,68 +166,24 @@ class DatasetSummary:
         return len(self.skipped_frames)
 
     def describe(self) -> str:
-        """One line, e.g. ``"48 of 50 frames read; skipped 2 (no pose within tolerance: 2)"``."""
+        """One line, e.g. ``"48 of 50 frames read; skipped 2 (no pose within tolerance: 2)"``.
+
+        A path outside the dataset folder is named (the first one): a dataset that points
+        elsewhere is worth a look.
+        """
         text = f"{self.n_read} of {self.n_listed} frames read"
         if self.skipped:
             parts = ", ".join(f"{r.value}: {n}" for r, n in self.skipped.items())
             text += f"; skipped {self.n_skipped} ({parts})"
+        outside = [s for s in self.skipped_frames if s.reason is SkipReason.OUTSIDE_DATASET]
+        if outside:
+            more = f" (and {len(outside) - 1} more)" if len(outside) > 1 else ""
+            text += f"; not read: {outside[0].detail}{more}"
         if self.n_bad_pose_lines:
             text += f"; {self.n_bad_pose_lines} malformed groundtruth lines ignored"
         if self.incomplete:
             text += f"; recording INCOMPLETE ({INCOMPLETE_MARKER} marker present)"
         return text
-
-
-def read_depth_png(
-    path: str | Path, depth_units_per_m: float, expected_shape: tuple[int, int] | None = None
-) -> NDArray[np.float32]:
-    """Read one uint16 depth PNG and convert it to metres.
-
-    Parameters
-    ----------
-    path : PNG file, single channel, 16 bit, 0 = no reading
-    depth_units_per_m : PNG value of one metre (TUM 5000, outcrop 1000)
-    expected_shape : (height, width) the image must have, or None
-
-    Returns
-    -------
-    (H, W) float32, metres (0 = no reading); distance as stored (z or along the ray).
-    The value 65535 is also "no reading": Microsoft 7-Scenes and other Kinect tools mark
-    invalid pixels with it (the real kitchen sequence holds 38 such pixels).
-
-    Raises
-    ------
-    DepthImageError
-        With ``reason`` MISSING_FILE, UNREADABLE_PNG (not a PNG, truncated, corrupt),
-        WRONG_PIXEL_FORMAT or WRONG_SIZE.
-    """
-    if not (math.isfinite(depth_units_per_m) and depth_units_per_m > 0):
-        raise ValueError(f"depth_units_per_m must be finite and > 0, got {depth_units_per_m!r}")
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise DepthImageError(SkipReason.MISSING_FILE, f"{path}: {exc.strerror}") from None
-    if not data.startswith(_PNG_SIGNATURE):
-        raise DepthImageError(SkipReason.UNREADABLE_PNG, f"{path}: not a PNG file")
-    if b"IEND" not in data[-64:]:
-        raise DepthImageError(SkipReason.UNREADABLE_PNG, f"{path}: truncated (no IEND chunk)")
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-    if image is None:
-        raise DepthImageError(SkipReason.UNREADABLE_PNG, f"{path}: corrupt PNG data")
-    if image.dtype != np.uint16 or image.ndim != 2:
-        raise DepthImageError(
-            SkipReason.WRONG_PIXEL_FORMAT,
-            f"{path}: got {image.dtype} with shape {image.shape}, need uint16 (H, W)",
-        )
-    if expected_shape is not None and image.shape != tuple(expected_shape):
-        raise DepthImageError(
-            SkipReason.WRONG_SIZE,
-            f"{path}: got {image.shape[1]}x{image.shape[0]}, "
-            f"sensor.json says {expected_shape[1]}x{expected_shape[0]}",
-        )
-    depth = image.astype(np.float32) / np.float32(depth_units_per_m)
-    depth[image == _UINT16_NO_READING] = 0.0
-    return depth
 
 
 @dataclass(frozen=True)
@@ -249,7 +201,8 @@ class DepthDataset:
     Iterating yields :class:`DepthFrame` s (depth in metres along z, camera pose in the
     world) in depth.txt order; PNGs are read lazily.  :attr:`summary` is complete once an
     iteration has finished; each new iteration starts counting PNG problems afresh.
-    Iterating raises :class:`DatasetError` at the end when not a single frame was read.
+    Iterating raises :class:`DatasetError` at the end when not a single frame was read (or
+    at the start when the folder itself can no longer be resolved).
 
     Use :meth:`open` (or :func:`read_dataset`) rather than the constructor.
     """
@@ -273,19 +226,9 @@ class DepthDataset:
         if not root.is_dir():
             raise DatasetError(f"{root}: dataset folder does not exist")
         sensor = read_sensor_json(root / "sensor.json")
-        try:
-            depth_lines = (root / "depth.txt").read_text().splitlines()
-        except FileNotFoundError:
-            raise DatasetError(f"{root}: depth.txt is missing") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DatasetError(f"{root}: depth.txt is not readable text ({exc})") from None
-        try:
-            poses = read_groundtruth(root / "groundtruth.txt", config.quat_norm_tol)
-        except FileNotFoundError:
-            raise DatasetError(f"{root}: groundtruth.txt is missing") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DatasetError(f"{root}: groundtruth.txt is not readable text ({exc})") from None
-        entries, skips, n_listed = _parse_depth_list(depth_lines, poses, config)
+        depth_lines = _read_depth_list(root)
+        poses = _read_poses(root, config)
+        entries, skips, n_listed = _parse_depth_list(root, depth_lines, poses, config)
         if n_listed == 0:
             raise DatasetError(f"{root}: depth.txt lists no frames")
         return cls(
@@ -303,9 +246,11 @@ class DepthDataset:
         self._image_skips, self._n_read = [], 0
         intr = self.sensor.model.intrinsics
         shape = (intr.height, intr.width)
+        inside = _resolved_folder(self.root)
         for e in self._entries:
             try:
-                depth = read_depth_png(self.root / e.path, self.sensor.depth_units_per_m, shape)
+                path = _confined(inside, e)
+                depth = read_depth_png(path, self.sensor.depth_units_per_m, shape)
             except DepthImageError as exc:
                 self._image_skips.append(
                     SkippedFrame(e.line, e.timestamp_s, e.path, exc.reason, exc.detail)
@@ -339,8 +284,79 @@ class DepthDataset:
         )
 
 
+def _read_depth_list(root: Path) -> list[str]:
+    """The lines of ``root``/depth.txt; DatasetError when missing, unreadable or too large."""
+    try:
+        data = read_regular_file(root / "depth.txt", MAX_LIST_BYTES)
+        if data is None:
+            raise DatasetError(f"{root}: depth.txt is {_too_large()}")
+        return data.decode("utf-8").splitlines()
+    except FileNotFoundError:
+        raise DatasetError(f"{root}: depth.txt is missing") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DatasetError(f"{root}: depth.txt is not readable text ({_reason(exc)})") from None
+
+
+def _read_poses(root: Path, config: DatasetReadConfig) -> PoseTable:
+    """``root``/groundtruth.txt parsed; DatasetError when missing, unreadable or too large."""
+    path = root / "groundtruth.txt"
+    try:
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):
+            raise OSError(errno.EINVAL, "not a regular file", str(path))
+        if info.st_size > MAX_LIST_BYTES:
+            raise DatasetError(f"{root}: groundtruth.txt is {_too_large()}")
+        return read_groundtruth(path, config.quat_norm_tol)
+    except FileNotFoundError:
+        raise DatasetError(f"{root}: groundtruth.txt is missing") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DatasetError(
+            f"{root}: groundtruth.txt is not readable text ({_reason(exc)})"
+        ) from None
+
+
+def _too_large() -> str:
+    return f"larger than the {MAX_LIST_BYTES / 1e6:g} MB that outcrop reads"
+
+
+def _reason(exc: OSError | UnicodeDecodeError) -> str:
+    if isinstance(exc, UnicodeDecodeError):
+        return f"not UTF-8: {exc.reason} at byte {exc.start}"
+    return str(exc.strerror or exc)
+
+
+def _resolved_folder(root: Path) -> Path:
+    """``root`` with every symlink resolved; DatasetError if that fails (a symlink loop)."""
+    try:
+        return root.resolve()
+    except (OSError, RuntimeError) as exc:
+        raise DatasetError(f"{root}: dataset folder cannot be resolved ({exc})") from None
+
+
+def _confined(folder: Path, entry: _Entry) -> Path:
+    """The file of ``entry`` resolved (symlinks followed); DepthImageError unless it lies
+    inside ``folder`` (itself resolved)."""
+    shown = repr(entry.path) if len(entry.path) <= 80 else repr(entry.path[:77] + "...")
+    where = f"depth.txt line {entry.line}: {shown}"
+    try:
+        path = (folder / entry.path).resolve()
+    except (OSError, RuntimeError, ValueError) as exc:  # RuntimeError: a symlink loop
+        detail = f"{where} cannot be resolved ({exc})"
+        raise DepthImageError(SkipReason.MISSING_FILE, detail) from None
+    if not path.is_relative_to(folder):
+        raise DepthImageError(
+            SkipReason.OUTSIDE_DATASET, f"{where} is {path}, outside the dataset folder {folder}"
+        )
+    return path
+
+
+def _usable_name(path: str) -> bool:
+    """False for what no file can be called: a NUL inside, longer than the OS allows."""
+    return "\x00" not in path and len(path) <= _MAX_PATH_CHARS
+
+
 def _parse_depth_list(
-    lines: list[str], poses: PoseTable, config: DatasetReadConfig
+    root: Path, lines: list[str], poses: PoseTable, config: DatasetReadConfig
 ) -> tuple[list[_Entry], list[SkippedFrame], int]:
     entries: list[_Entry] = []
     skips: list[SkippedFrame] = []
@@ -350,9 +366,14 @@ def _parse_depth_list(
         if not text or text.startswith("#"):
             continue
         n_listed += 1
+        if n_listed > MAX_FRAMES:
+            raise DatasetError(
+                f"{root}: depth.txt lists more than {MAX_FRAMES} frames, the most outcrop reads"
+            )
         fields = text.split()
         try:
-            t = float(fields[0]) if len(fields) == 2 else math.nan
+            named = len(fields) == 2 and _usable_name(fields[1])
+            t = float(fields[0]) if named else math.nan
         except ValueError:
             t = math.nan
         if not math.isfinite(t):

@@ -1,15 +1,15 @@
 """The dataset directory format as its reader and writer share it: sensor.json, the marker.
 
-:class:`DatasetSensor` is the contents of sensor.json (:func:`read_sensor_json` reads and
-validates it, :func:`check_rigid` its ``cam2body``); ``INCOMPLETE_MARKER`` names the file
-present while a recording is being written; :class:`DatasetError` says that a dataset cannot
-be read at all.  The reader, with the directory layout, is :mod:`outcrop.perception.dataset`; the
-writer is :mod:`outcrop.perception.dataset_writer`.
+:class:`DatasetSensor` is the contents of sensor.json (:func:`read_sensor_json` reads it,
+:func:`parse_sensor_json` validates it, :func:`check_rigid` its ``cam2body``);
+``INCOMPLETE_MARKER`` names the file present while a recording is being written;
+:class:`DatasetError` says that a dataset cannot be read at all.  The reader, with the
+directory layout, is :mod:`outcrop.perception.dataset`; the writer is
+:mod:`outcrop.perception.dataset_writer`.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,16 +18,29 @@ import numpy as np
 from numpy.typing import NDArray
 
 from outcrop.perception.frame import Intrinsics, SensorModel
+from outcrop.strict_json import JsonInputError, read_json
 
 __all__ = [
     "INCOMPLETE_MARKER",
+    "MAX_IMAGE_PIXELS",
+    "MAX_IMAGE_SIDE",
+    "MAX_SENSOR_JSON_BYTES",
     "DatasetError",
     "DatasetSensor",
     "check_rigid",
+    "parse_sensor_json",
     "read_sensor_json",
 ]
 
 INCOMPLETE_MARKER = "INCOMPLETE"
+MAX_RANGE_M = 1000.0
+"""Longest sensor range a dataset may give [m] (rays are cast that far into the map)."""
+MAX_SENSOR_JSON_BYTES = 1_000_000
+"""Largest sensor.json read [bytes] (outcrop writes ~300)."""
+MAX_IMAGE_SIDE = 8192
+"""Widest and highest depth image read [pixels] (a RealSense D435 gives 1280 x 720)."""
+MAX_IMAGE_PIXELS = 1 << 24
+"""Most pixels in a depth image read (16.8 M: 4096 x 4096, 8192 x 2048)."""
 _REQUIRED_KEYS = (
     "model", "width", "height", "fx", "fy", "cx", "cy",
     "depth_units_per_m", "min_range_m", "max_range_m", "depth_is_radial",
@@ -74,51 +87,70 @@ class DatasetSensor:
 
 
 def read_sensor_json(path: str | Path) -> DatasetSensor:
-    """Read and validate sensor.json; DatasetError naming the bad or unknown key."""
+    """Read and validate sensor.json; DatasetError naming the bad or unknown key.
+
+    The JSON is read strictly (:func:`outcrop.strict_json.read_json`: no NaN / Infinity, no
+    duplicate keys, at most :data:`MAX_SENSOR_JSON_BYTES`); see :func:`parse_sensor_json`
+    for what it must hold.
+    """
     path = Path(path)
+    if not path.exists():
+        raise DatasetError(f"{path}: sensor.json is missing")
+    if not path.is_file():
+        raise DatasetError(f"{path}: sensor.json is not a regular file")
     try:
-        raw = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: sensor.json is missing") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{path}: not readable JSON ({exc})") from None
+        raw = read_json(path, MAX_SENSOR_JSON_BYTES, "sensor.json")
+    except JsonInputError as exc:
+        raise DatasetError(str(exc)) from None
+    except ValueError:  # Python's int() refuses integers of more than 4300 digits
+        raise DatasetError(f"{path}: invalid JSON: an integer too long to read") from None
+    return parse_sensor_json(raw, path)
+
+
+def parse_sensor_json(raw: object, path: str | Path) -> DatasetSensor:
+    """Validate the sensor.json value ``raw`` (as read from ``path``, named in messages).
+
+    Every key of :class:`DatasetSensor.to_json` is required (``cam2body`` optional), no
+    other is allowed; the image may be at most :data:`MAX_IMAGE_SIDE` pixels wide and high
+    and hold at most :data:`MAX_IMAGE_PIXELS`.  DatasetError naming the key otherwise.
+    """
+    path = Path(path)
     if not isinstance(raw, dict):
         raise DatasetError(f"{path}: must hold a JSON object, got {type(raw).__name__}")
     for key in raw:
         if key not in _REQUIRED_KEYS + _OPTIONAL_KEYS:
-            raise DatasetError(f"{path}: unknown key {key!r}")
+            raise DatasetError(f"{path}: unknown key {_show(key)}")
     for key in _REQUIRED_KEYS:
         if key not in raw:
             raise DatasetError(f"{path}: missing key {key!r}")
-
-    def number(key: str, integer: bool = False) -> float:
-        v = raw[key]
-        ok = isinstance(v, int) if integer else isinstance(v, int | float)
-        if isinstance(v, bool) or not ok or not math.isfinite(v):
-            kind = "an integer" if integer else "a finite number"
-            raise DatasetError(f"{path}: {key!r} must be {kind}, got {v!r}")
-        return v
-
-    if not isinstance(raw["model"], str) or not raw["model"]:
-        raise DatasetError(f"{path}: 'model' must be a non-empty string, got {raw['model']!r}")
+    model_name = raw["model"]
+    if not isinstance(model_name, str) or not model_name or not model_name.isprintable():
+        raise DatasetError(
+            f"{path}: 'model' must be a non-empty string of printable characters, "
+            f"got {_show(model_name)}"
+        )
     if not isinstance(raw["depth_is_radial"], bool):
         raise DatasetError(
-            f"{path}: 'depth_is_radial' must be true or false, got {raw['depth_is_radial']!r}"
+            f"{path}: 'depth_is_radial' must be true or false, got {_show(raw['depth_is_radial'])}"
         )
-    units = number("depth_units_per_m")
+    units = _number(raw, "depth_units_per_m", path)
     if units <= 0:
         raise DatasetError(f"{path}: 'depth_units_per_m' must be > 0, got {units!r}")
-    try:
-        intr = Intrinsics(
-            int(number("width", True)),
-            int(number("height", True)),
-            number("fx"),
-            number("fy"),
-            number("cx"),
-            number("cy"),
+    width, height = _image_size(raw, path)
+    max_range = _number(raw, "max_range_m", path)
+    if max_range > MAX_RANGE_M:
+        raise DatasetError(
+            f"{path}: 'max_range_m' is {max_range:g} m, more than the {MAX_RANGE_M:g} m of "
+            "any depth sensor outcrop reads"
         )
+    try:
+        intr = Intrinsics(width, height, *(_number(raw, k, path) for k in ("fx", "fy", "cx", "cy")))
         model = SensorModel(
-            raw["model"], intr, number("min_range_m"), number("max_range_m"), raw["depth_is_radial"]
+            model_name,
+            intr,
+            _number(raw, "min_range_m", path),
+            max_range,
+            raw["depth_is_radial"],
         )
     except ValueError as exc:
         if isinstance(exc, DatasetError):
@@ -130,11 +162,54 @@ def read_sensor_json(path: str | Path) -> DatasetSensor:
     return DatasetSensor(model, float(units), cam2body)
 
 
+def _show(value: object) -> str:
+    """``repr(value)``, cut to 40 characters (messages stay one short line)."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _number(raw: dict[str, object], key: str, path: Path) -> float:
+    """``raw[key]`` as a finite number, or DatasetError."""
+    v = raw[key]
+    if isinstance(v, int | float) and not isinstance(v, bool) and _is_finite(v):
+        return v
+    raise DatasetError(f"{path}: {key!r} must be a finite number, got {_show(v)}")
+
+
+def _is_finite(v: float) -> bool:
+    """``math.isfinite``, False (not OverflowError) for an integer too large for a float."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
+def _image_size(raw: dict[str, object], path: Path) -> tuple[int, int]:
+    """``(width, height)`` of sensor.json, each in [1, MAX_IMAGE_SIDE], or DatasetError."""
+    size = []
+    for key in ("width", "height"):
+        v = raw[key]
+        if not isinstance(v, int) or isinstance(v, bool):
+            raise DatasetError(f"{path}: {key!r} must be an integer, got {_show(v)}")
+        if not 1 <= v <= MAX_IMAGE_SIDE:
+            raise DatasetError(
+                f"{path}: {key!r} must be in [1, {MAX_IMAGE_SIDE}] pixels, got {_show(v)}"
+            )
+        size.append(v)
+    width, height = size
+    if width * height > MAX_IMAGE_PIXELS:
+        raise DatasetError(
+            f"{path}: a {width}x{height} image has {width * height} pixels, more than the "
+            f"{MAX_IMAGE_PIXELS} that outcrop reads"
+        )
+    return width, height
+
+
 def check_rigid(value: object, what: str) -> NDArray[np.float64]:
     """``value`` as a (4, 4) float64 rigid transform, or DatasetError starting with ``what``."""
     try:
         m = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise DatasetError(f"{what} must be a 4x4 matrix of numbers") from None
     if m.shape != (4, 4) or not np.all(np.isfinite(m)):
         raise DatasetError(f"{what} must be a finite 4x4 matrix, got shape {m.shape}")

@@ -7,7 +7,6 @@ recording is open.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -20,9 +19,11 @@ from outcrop.perception.dataset_format import (
     DatasetError,
     DatasetSensor,
     check_rigid,
+    parse_sensor_json,
 )
 from outcrop.perception.frame import DepthFrame, SensorModel
 from outcrop.perception.poses import format_pose_line
+from outcrop.strict_json import dumps
 
 __all__ = ["DatasetWriter"]
 
@@ -30,12 +31,16 @@ __all__ = ["DatasetWriter"]
 class DatasetWriter:
     """Write a dataset directory frame by frame (what flights record, what tests replay).
 
-    ``root`` must not exist or be an empty folder.  On opening, the ``INCOMPLETE`` marker
-    and sensor.json are written; each :meth:`write` adds ``depth/<timestamp>.png`` (written
-    to a temporary name, then renamed) and one line to depth.txt and groundtruth.txt
-    (flushed, so a crash keeps every frame written so far).  :meth:`close` — or leaving the
-    ``with`` block without an exception — removes the marker; an exception inside the
-    ``with`` block or a crash leaves it, and readers report the recording as incomplete.
+    ``root`` must not exist or be an empty folder, and the sensor must be one that
+    :func:`~outcrop.perception.dataset_format.read_sensor_json` accepts (finite range limits,
+    an image within its size limits): DatasetError otherwise, before anything is written.
+    On opening, the ``INCOMPLETE`` marker and sensor.json (by
+    :func:`outcrop.strict_json.dumps`) are written; each :meth:`write` adds
+    ``depth/<timestamp>.png`` (written to a temporary name, then renamed) and one line to
+    depth.txt and groundtruth.txt (flushed, so a crash keeps every frame written so far).
+    :meth:`close` — or leaving the ``with`` block without an exception — removes the marker;
+    an exception inside the ``with`` block or a crash leaves it, and readers report the
+    recording as incomplete.
 
     Depth is stored as z (DepthFrames hold z), so sensor.json says
     ``"depth_is_radial": false`` whatever the sensor measures.  Values are rounded to
@@ -77,9 +82,13 @@ class DatasetWriter:
             float(depth_units_per_m),
             cam2body,
         )
+        try:  # what the reader would refuse (an infinite range, a huge image) is not recorded
+            parse_sensor_json(self.sensor.to_json(), root / "sensor.json")
+        except DatasetError as exc:
+            raise DatasetError(f"{exc}; refusing to record a dataset that cannot be read") from None
         (root / "depth").mkdir(parents=True, exist_ok=True)
         (root / INCOMPLETE_MARKER).write_text("recording in progress; removed on a clean close\n")
-        (root / "sensor.json").write_text(json.dumps(self.sensor.to_json(), indent=1) + "\n")
+        (root / "sensor.json").write_text(dumps(self.sensor.to_json(), indent=1) + "\n")
         self._depth_txt = open(root / "depth.txt", "w")  # closed in close() / __exit__
         self._gt_txt = open(root / "groundtruth.txt", "w")
         self._depth_txt.write("# depth maps\n# timestamp filename\n")

@@ -33,6 +33,10 @@ __all__ = [
 ]
 
 
+MAX_MESH_BYTES = 1_000_000_000
+"""Largest mesh file read [bytes]."""
+
+
 class SceneError(ValueError):
     """A scene that cannot be planned in; the message is one line naming the key.
 
@@ -213,6 +217,15 @@ def load_mesh_obstacle(path: str | Path) -> MeshObstacle:
     from outcrop.planning.mesh_io import load_triangle_mesh  # imports open3d (~1 s): only if needed
 
     path = Path(path)
+    try:
+        size = path.stat().st_size
+    except OSError:
+        size = 0  # missing or unreadable: said below
+    if size > MAX_MESH_BYTES:
+        raise SceneError(
+            f"path: mesh file {str(path)!r} is {size / 1e6:.0f} MB, more than the "
+            f"{MAX_MESH_BYTES / 1e6:g} MB outcrop reads (decimate it)"
+        )
     try:
         vertices, triangles = load_triangle_mesh(path)
     except FileNotFoundError:

@@ -14,8 +14,9 @@ same keys when PyYAML is installed), world ENU metres::
 
 Cylinders are vertical with ``center`` the middle of the axis; a box's ``yaw_deg`` turns it
 counter-clockwise about +z (ENU); a mesh path is relative to the scene file. Anything
-malformed — unknown keys or types, wrong lengths, NaN/inf, non-positive sizes, empty
-bounds, a start or goal outside the bounds, a missing or empty mesh — raises
+malformed — unknown keys or types, wrong lengths, NaN/inf, duplicate keys, non-positive
+sizes, empty bounds, a start or goal that leaves less than the vehicle's radius inside the
+bounds, a missing or empty mesh, sizes beyond :mod:`outcrop.planning.limits` — raises
 :class:`outcrop.planning.obstacles.SceneError` with one line naming the key. Start or goal *inside
 an obstacle* is left to the planner (START_IN_COLLISION / GOAL_IN_COLLISION);
 ``scene.geometry`` gives the signed distance it needs. The obstacle types are in
@@ -24,7 +25,6 @@ an obstacle* is left to the planner (START_IN_COLLISION / GOAL_IN_COLLISION);
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +33,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from outcrop import strict_json
 from outcrop.planning.geometry import SceneGeometry
+from outcrop.planning.limits import MAX_VEHICLE_RADIUS_M, check_extent, check_obstacle
 from outcrop.planning.obstacles import (
     BoxObstacle,
     CylinderObstacle,
@@ -55,6 +57,11 @@ __all__ = [
     "scene_to_dict",
 ]
 
+
+MAX_SCENE_BYTES = 16_000_000
+"""Largest scene file read [bytes]."""
+MAX_OBSTACLES = 100_000
+"""Most obstacle entries in one scene."""
 
 # --- the scene -----------------------------------------------------------------------------
 
@@ -94,11 +101,19 @@ class Scene:
             raise SceneError(
                 f"bounds: min must be < max on every axis, got min {lo.tolist()} max {hi.tolist()}"
             )
+        check_extent(lo, hi)
+        radius = check_positive(self.vehicle_radius_m, "vehicle.radius_m")
+        if radius > MAX_VEHICLE_RADIUS_M:
+            raise SceneError(
+                f"vehicle.radius_m: {radius:g} m, more than the {MAX_VEHICLE_RADIUS_M:g} m of "
+                "any quadrotor outcrop flies"
+            )
         for key, attr in (("start", "start_W"), ("goal", "goal_W")):
             point = check_vec3(getattr(self, attr), key)
-            if not is_inside_bounds(point, lo, hi):
+            if not is_inside_bounds(point, lo + radius, hi - radius):
                 raise SceneError(
-                    f"{key}: {point.tolist()} is outside bounds min {lo.tolist()} max {hi.tolist()}"
+                    f"{key}: {point.tolist()} leaves less than the vehicle's radius "
+                    f"({radius:g} m) inside bounds min {lo.tolist()} max {hi.tolist()}"
                 )
             object.__setattr__(self, attr, point)
         obstacles = tuple(self.obstacles)
@@ -107,11 +122,10 @@ class Scene:
                 obstacle, (BoxObstacle, CylinderObstacle, SphereObstacle, MeshObstacle)
             ):
                 raise SceneError(f"obstacles[{i}]: not an obstacle, got {type(obstacle).__name__}")
+            check_obstacle(obstacle, lo, hi, f"obstacles[{i}]")
         object.__setattr__(self, "bounds_min_W", lo)
         object.__setattr__(self, "bounds_max_W", hi)
-        object.__setattr__(
-            self, "vehicle_radius_m", check_positive(self.vehicle_radius_m, "vehicle.radius_m")
-        )
+        object.__setattr__(self, "vehicle_radius_m", radius)
         object.__setattr__(self, "obstacles", obstacles)
         object.__setattr__(self, "name", str(self.name))
         object.__setattr__(
@@ -138,7 +152,8 @@ def _check_keys(
     allowed = list(required) + list(optional)
     for key in d:
         if key not in allowed:
-            raise SceneError(f"{prefix}{key}: unknown key (allowed: {', '.join(allowed)})")
+            shown = key if isinstance(key, str) and key.isidentifier() else repr(key)
+            raise SceneError(f"{prefix}{shown}: unknown key (allowed: {', '.join(allowed)})")
     for key in required:
         if key not in d:
             raise SceneError(f"{prefix}{key}: missing required key")
@@ -217,6 +232,11 @@ def scene_from_dict(
     entries = d["obstacles"]
     if isinstance(entries, (str, bytes, Mapping)) or not isinstance(entries, Sequence):
         raise SceneError(f"obstacles: must be a list, got {type(entries).__name__} {entries!r}")
+    if len(entries) > MAX_OBSTACLES:
+        raise SceneError(
+            f"obstacles: {len(entries)} entries, more than the {MAX_OBSTACLES} a scene may hold "
+            "(many small shapes go in a mesh file)"
+        )
     base = Path.cwd() if base_dir is None else Path(base_dir)
     obstacles = tuple(_obstacle_from_dict(entry, i, base) for i, entry in enumerate(entries))
     return Scene(
@@ -247,16 +267,14 @@ def load_scene(path: str | Path) -> Scene:
     if suffix not in (".json", ".yaml", ".yml"):
         raise SceneError(f"{path.name}: scene file must be .json, .yaml or .yml, got {suffix!r}")
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise SceneError(f"{path}: cannot read scene file: {err.strerror or err}") from err
+        text = strict_json.read_text(path, MAX_SCENE_BYTES, "scene file")
+    except strict_json.JsonInputError as err:
+        raise SceneError(str(err)) from None
     if suffix == ".json":
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise SceneError(
-                f"{path.name}: invalid JSON at line {err.lineno} column {err.colno}: {err.msg}"
-            ) from err
+            data = strict_json.loads(text)
+        except strict_json.JsonInputError as err:
+            raise SceneError(f"{path.name}: {err}") from None
     else:
         try:
             import yaml
@@ -265,11 +283,31 @@ def load_scene(path: str | Path) -> Scene:
                 f"{path.name}: reading YAML needs PyYAML (pip install pyyaml)"
             ) from None
         try:
-            data = yaml.safe_load(text)
+            data = yaml.load(text, Loader=_strict_yaml_loader(yaml))  # noqa: S506 - a SafeLoader
         except yaml.YAMLError as err:
             reason = " ".join(str(err).split())
             raise SceneError(f"{path.name}: invalid YAML: {reason}") from err
+        except RecursionError:
+            raise SceneError(f"{path.name}: nested too deep to be a scene") from None
     return scene_from_dict(data, base_dir=path.parent, name=path.stem)
+
+
+def _strict_yaml_loader(yaml: Any) -> Any:
+    """PyYAML's SafeLoader that refuses a key given twice (plain PyYAML keeps the last)."""
+
+    class StrictLoader(yaml.SafeLoader):
+        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+            seen: set[Any] = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=deep)
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {key!r}", key_node.start_mark
+                    )
+                seen.add(key)
+            return super().construct_mapping(node, deep=deep)
+
+    return StrictLoader
 
 
 def scene_to_dict(scene: Scene, base_dir: Path | None = None) -> dict[str, Any]:

@@ -52,7 +52,7 @@ def test_plan_to_stdout_prints_only_json(capsys):
         (lambda d: d["obstacles"].append({"type": "cone", "center": [1, 1, 1]}), "INVALID_SCENE",
          "cone"),
         (lambda d: d["obstacles"][0].update(radius=-1.0), "INVALID_SCENE", "radius"),
-        (lambda d: d.update(goal=[float("nan"), 0, 2]), "INVALID_SCENE", "goal"),
+        (lambda d: d.update(goal=[float("nan"), 0, 2]), "INVALID_SCENE", "NaN at line 1"),
         (lambda d: d.update(goal=[999, 0, 2]), "INVALID_SCENE", "goal"),
         (lambda d: d.update(goal=d["obstacles"][0]["center"]), "GOAL_IN_COLLISION", "goal is"),
         (lambda d: d.update(start=d["obstacles"][0]["center"]), "START_IN_COLLISION", "start is"),
@@ -78,7 +78,7 @@ def test_unreadable_scene_files(tmp_path, capsys):
     assert json.loads(out.read_text())["status"] == "INVALID_SCENE"
     broken = tmp_path / "broken.json"
     broken.write_text("{ not json")
-    assert main(["plan", str(broken), "--json", str(out)]) == 1
+    assert main(["plan", str(broken), "--json", str(out), "--force"]) == 1
     assert len(capsys.readouterr().err.strip().splitlines()) == 2
 
 

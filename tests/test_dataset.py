@@ -175,6 +175,11 @@ def test_65535_means_no_reading(tmp_path: Path) -> None:
 # --- datasets that cannot be read at all -------------------------------------------------
 
 
+NESTED_40: list[object] = [1]
+for _ in range(39):
+    NESTED_40 = [NESTED_40]
+
+
 def write_sensor(root: Path, **changes: object) -> None:
     sensor = json.loads((root / "sensor.json").read_text())
     sensor.update(changes)
@@ -194,6 +199,21 @@ def write_sensor(root: Path, **changes: object) -> None:
         ({"max_range_m": 0.05}, r"need 0 <= min_range_m < max_range_m"),
         ({"model": ""}, r"'model' must be a non-empty string"),
         ({"cam2body": [[1, 0], [0, 1]]}, r"'cam2body' must be a finite 4x4 matrix"),
+        # strict JSON and bounded numbers
+        ({"fx": float("nan")}, r"sensor.json: NaN( at line 1 column \d+)? is not JSON"),
+        (
+            {"max_range_m": float("inf")},
+            r"sensor.json: Infinity( at line 1 column \d+)? is not JSON",
+        ),
+        ({"width": 9000}, r"'width' must be in \[1, 8192\] pixels, got 9000"),
+        ({"height": 0}, r"'height' must be in \[1, 8192\] pixels, got 0"),
+        ({"width": 10**400}, r"'width' must be in \[1, 8192\] pixels, got 1000000000"),
+        ({"width": 8192, "height": 4096}, r"a 8192x4096 image has 33554432 pixels, more than the"),
+        ({"fx": 10**400}, r"'fx' must be a finite number, got 10000000000000000000000000"),
+        ({"cam2body": [[10**400] * 4] * 4}, r"'cam2body' must be a 4x4 matrix of numbers"),
+        ({"model": "a\nb"}, r"'model' must be a non-empty string of printable characters"),
+        ({"cam2body": NESTED_40}, r"nested 41 deep, more than the 32 levels outcrop reads"),
+        ({"model": "x" * 1_100_000}, r"sensor.json is 1.1 MB, more than the 1 MB that outcrop"),
     ],
 )
 def test_invalid_sensor_json(dataset_dir: Path, changes: dict[str, object], message: str) -> None:
@@ -202,14 +222,35 @@ def test_invalid_sensor_json(dataset_dir: Path, changes: dict[str, object], mess
         DepthDataset.open(dataset_dir)
 
 
+@pytest.mark.parametrize(
+    ("replace", "message"),
+    [
+        (('"fx": 20.0', '"fx": 20.0, "fx": 30.0'), r"duplicate key 'fx' \(which one was meant\?\)"),
+        (('"fx": 20.0', '"fx": 1e400'), r"'fx' must be a finite number, got inf|1e400"),
+        (('"width": 16', '"width": ' + "1" * 5000), r"invalid JSON.*(integer too long|digits)"),
+    ],
+)
+def test_sensor_json_text(dataset_dir: Path, replace: tuple[str, str], message: str) -> None:
+    path = dataset_dir / "sensor.json"
+    text = json.dumps(json.loads(path.read_text()))
+    assert replace[0] in text
+    path.write_text(text.replace(*replace))
+    with pytest.raises(DatasetError, match=message) as info:
+        DepthDataset.open(dataset_dir)
+    assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)
+
+
 def test_unreadable_datasets(dataset_dir: Path, tmp_path: Path) -> None:
     with pytest.raises(DatasetError, match="dataset folder does not exist"):
         DepthDataset.open(tmp_path / "nowhere")
     (dataset_dir / "sensor.json").write_text("{not json")
-    with pytest.raises(DatasetError, match="sensor.json.*not readable JSON"):
+    with pytest.raises(DatasetError, match=r"sensor.json: invalid JSON at line 1 column 2"):
         DepthDataset.open(dataset_dir)
     (dataset_dir / "sensor.json").unlink()
     with pytest.raises(DatasetError, match="sensor.json is missing"):
+        DepthDataset.open(dataset_dir)
+    (dataset_dir / "sensor.json").mkdir()
+    with pytest.raises(DatasetError, match="sensor.json is not a regular file"):
         DepthDataset.open(dataset_dir)
 
 

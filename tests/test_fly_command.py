@@ -289,7 +289,7 @@ def test_a_url_nobody_answers_is_link_lost_in_one_line(tmp_path: Path, hop_scene
             ["--mission", "datasets/missions/thesis_sidestep.json", "--cruise-m-s", "3"],
             "--cruise-m-s goes with --goal",
         ),
-        (["--cruise-m-s", "0"], "cruise_speed_m_s"),
+        (["--cruise-m-s", "0"], "--cruise-m-s: expected a number in (0, 10]"),
         (
             ["--clearance-m", "0.3", "--min-clearance-m", "0.4"],
             "--min-clearance-m 0.4 is above --clearance-m 0.3",

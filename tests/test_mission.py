@@ -56,9 +56,15 @@ def test_defaults_and_no_return_home(tmp_path: Path) -> None:
         ({"waypoints": [[1, 2, 3]], "strategy": "teleport"}, "strategy: expected one of"),
         ({"waypoints": [[1, 2, 3]], "return_home": "yes"}, "return_home: expected true or false"),
         ({"waypoints": [[1, 2, 3]], "cruise_speed_m_s": 0}, "cruise_speed_m_s"),
-        ({"waypoints": [[1, 2, 3]], "sidestep": {"side": "up"}}, "sidestep.side"),
-        ({"waypoints": [[1, 2, 3]], "sidestep": {"k": 3}}, "sidestep: unknown key 'k'"),
-        ({"waypoints": [[1, 2, 3]], "sidestep": {"step_m": -1}}, "sidestep.step_m"),
+        ({"waypoints": [[1, 2, 3]], "strategy": "sidestep", "sidestep": {"side": "up"}},
+         "sidestep.side"),
+        ({"waypoints": [[1, 2, 3]], "strategy": "sidestep", "sidestep": {"k": 3}},
+         "sidestep: unknown key 'k'"),
+        ({"waypoints": [[1, 2, 3]], "strategy": "sidestep", "sidestep": {"step_m": -1}},
+         "sidestep.step_m"),
+        ({"waypoints": [[1, 2, 3]], "sidestep": {"side": "left"}},
+         "sidestep: applies to the sidestep strategy only, and this mission's is 'planner'"),
+        ({"waypoints": [[1, 2, 3]] * 10_001}, "waypoints: 10001 points, more than the 10000"),
         ([1, 2, 3], "expected a JSON object"),
         ({"waypoints": [[1, 2, 3]], "clearance_m": "wide"}, "clearance_m: expected a number"),
         ({"waypoints": [[1, 2, 3]], "min_clearance_m": -0.1}, "min_clearance_m: expected a"),
@@ -80,8 +86,15 @@ def test_unreadable_and_malformed_files(tmp_path: Path) -> None:
         load_mission(tmp_path / "missing.json")
     bad = tmp_path / "bad.json"
     bad.write_text("{waypoints: [1, 2, 3]")
-    with pytest.raises(MissionError, match="not JSON"):
+    with pytest.raises(MissionError, match="invalid JSON at line 1 column 2"):
         load_mission(bad)
+    for text, message in (
+        ('{"waypoints": [[1, 2, 3]], "waypoints": [[4, 5, 6]]}', "duplicate key 'waypoints'"),
+        ('{"waypoints": [[1, NaN, 3]]}', "NaN at line 1 column 20 is not JSON"),
+    ):
+        bad.write_text(text)
+        with pytest.raises(MissionError, match=message):
+            load_mission(bad)
 
 
 def test_to_goal() -> None:

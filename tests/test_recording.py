@@ -270,7 +270,7 @@ def test_wrong_header_names_line_1(tmp_path: Path) -> None:
 def test_malformed_plans_names_the_line(tmp_path: Path) -> None:
     path = tmp_path / PLANS_FILE
     path.write_text('{"status": "EXACT"}\n{"status": \n')
-    with pytest.raises(ValueError, match="line 2: not JSON"):
+    with pytest.raises(ValueError, match="line 2: invalid JSON"):
         read_plans(path)
 
 

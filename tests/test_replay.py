@@ -70,7 +70,7 @@ def test_replay_and_plan_map_refuse_bad_input_in_one_line(tmp_path, capsys):
     assert main(["plan", "--map", str(tmp_path / "no.bt"), "--start", "0,0,1", "--goal",
                  "1,0,1", "--json", str(out)]) == 1  # fmt: skip
     assert json.loads(out.read_text())["status"] == "INVALID_SCENE"
-    assert main(["plan", "--map", str(tmp_path / "no.bt"), "--json", str(out)]) == 1
+    assert main(["plan", "--map", str(tmp_path / "no.bt"), "--json", str(out), "--force"]) == 1
     assert "--start" in json.loads(out.read_text())["metrics"]["reason"]
     assert main(["plan", "--json", str(out)]) == 2
     capsys.readouterr()

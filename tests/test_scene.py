@@ -170,8 +170,8 @@ BAD_VALUES = [
     ("bounds.max", [-10, 25, 20], r"^bounds: min must be < max on every axis"),
     ("vehicle.radius_m", 0.0, r"^vehicle\.radius_m: must be > 0, got 0\.0"),
     ("vehicle.radius_m", -0.3, r"^vehicle\.radius_m: must be > 0"),
-    ("start", [-6, 0, 2], r"^start: \[-6\.0, 0\.0, 2\.0\] is outside bounds"),
-    ("goal", [50, 10, 20.5], r"^goal: \[50\.0, 10\.0, 20\.5\] is outside bounds"),
+    ("start", [-6, 0, 2], r"^start: \[-6\.0, 0\.0, 2\.0\] leaves less than the vehicle's radius"),
+    ("goal", [50, 10, 20.5], r"^goal: \[50\.0, 10\.0, 20\.5\] leaves less than the"),
     ("obstacles", {"type": "box"}, r"^obstacles: must be a list"),
     ("obstacles.1", [1, 2, 3], r"^obstacles\[1\]: must be a mapping"),
     ("bounds", [[0, 0, 0], [1, 1, 1]], r"^bounds: must be a mapping"),
@@ -273,7 +273,7 @@ def test_load_scene_file_errors(tmp_path: Path) -> None:
 def test_nan_literal_in_json_file(tmp_path: Path) -> None:
     text = json.dumps(minimal()).replace('"start": [0, 0, 2]', '"start": [0, NaN, 2]')
     (tmp_path / "nan.json").write_text(text)
-    with pytest.raises(SceneError, match=r"^start\[1\]: must be finite"):
+    with pytest.raises(SceneError, match=r"^nan\.json: NaN at line 1 column \d+ is not JSON"):
         load_scene(tmp_path / "nan.json")
 
 
@@ -284,7 +284,7 @@ def test_dataclasses_validate_direct_construction() -> None:
         BoxObstacle(np.zeros(2), np.ones(3))
     with pytest.raises(SceneError, match=r"MeshObstacle\.triangles: indices must lie in"):
         MeshObstacle(Path("x.ply"), np.zeros((3, 3)), np.array([[0, 1, 3]]))
-    with pytest.raises(SceneError, match=r"^start: .* is outside bounds"):
+    with pytest.raises(SceneError, match=r"^start: .* leaves less than the vehicle's radius"):
         Scene(np.zeros(3), np.ones(3), np.full(3, 2.0), np.full(3, 0.5))
 
 

@@ -71,3 +71,23 @@ def test_geofence_lands_and_low_battery_returns_home() -> None:
     assert sup.events[0].cause == "battery 19% below 20%"
     # an unknown battery level is not low
     assert check(Supervisor(LO, HI), 0.0, battery=float("nan")) == Verdict.OK
+
+
+def test_closer_to_mapped_rock_than_the_floor_is_an_event_once_each_way() -> None:
+    sup = Supervisor(LO, HI, SupervisorConfig(clear_margin_m=0.05), floor_m=0.2)
+    clearances = [0.5, 0.25, 0.15, 0.1, 0.19, 0.22, 0.26, 0.3, 0.1]
+    for i, clearance in enumerate(clearances):
+        args = (i * 0.05, HERE, STILL, 0.9, i * 0.05, 0.01, True, "")
+        assert sup.check(*args, clearance) == Verdict.OK  # no verdict changes
+    kinds = [(e.kind, round(e.time_s, 3)) for e in sup.events]
+    assert kinds == [("TOO_CLOSE", 0.1), ("CLEAR", 0.3), ("TOO_CLOSE", 0.4)]
+    assert sup.events[0].cause == (
+        "0.15 m from mapped rock, below the 0.2 m clearance floor: pushing away"
+    )
+
+
+def test_no_floor_or_no_map_no_clearance_events() -> None:
+    for floor, clearance in ((float("nan"), 0.0), (0.2, float("nan"))):
+        sup = Supervisor(LO, HI, floor_m=floor)
+        sup.check(0.0, HERE, STILL, 0.9, 0.0, 0.01, True, "", clearance)
+        assert sup.events == []

@@ -30,7 +30,6 @@ Writes ``flight.json`` (every flight) and prints a table with the targets.
 from __future__ import annotations
 
 import asyncio
-import json
 import sys
 import time
 from collections.abc import Sequence
@@ -39,9 +38,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from outcrop import strict_json
 from outcrop.flight.bench.flight_figures import KEPT_FRACTION, bench_flight_setup, flight_figures
 from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
 from outcrop.flight.sim.dynamics import DynamicsConfig
+from outcrop.output_files import write_file
 from outcrop.planning.scenarios import generate
 from outcrop.planning.scene import scene_from_dict
 
@@ -109,12 +110,12 @@ def run_flight_bench(
             for seed in range(seeds):
                 bar.set_postfix_str(f"{sensor} {family} {seed}")
                 runs.append(fly_bench_scene(family, seed, sensor))
-                (out_dir / "flight.json").write_text(json.dumps(runs) + "\n")
+                write_file(out_dir / "flight.json", strict_json.dumps(runs) + "\n")
                 if px4 is not None:
                     from outcrop.flight.bench.px4_flights import fly_px4_bench_scene
 
                     px4_runs.append(fly_px4_bench_scene(family, seed, sensor, px4))
-                    (out_dir / "flight_px4.json").write_text(json.dumps(px4_runs) + "\n")
+                    write_file(out_dir / "flight_px4.json", strict_json.dumps(px4_runs) + "\n")
                 bar.update()
     bar.close()
     print(format_table(runs))

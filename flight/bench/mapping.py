@@ -37,7 +37,6 @@ loop, the accuracy loop, the replay, ``mapping.json``); the measurement cases ar
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
@@ -45,9 +44,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from tqdm import tqdm
 
+from outcrop import strict_json
 from outcrop.flight.bench.fusion_timing import insert_fast, insert_plain, run_pair, warm_up
 from outcrop.flight.bench.mapping_cases import (
     Flyby,
@@ -68,6 +67,7 @@ from outcrop.flight.bench.surface_accuracy import (
     voxel_tolerance_m,
 )
 from outcrop.mapping.occupancy_types import MappingConfig
+from outcrop.output_files import write_file
 from outcrop.perception.filters import DepthFilterConfig
 from outcrop.perception.frame import SensorModel
 from outcrop.perception.synthetic import SyntheticDepthCamera
@@ -79,18 +79,6 @@ __all__ = ["run_mapping_bench"]
 REPO = Path(__file__).resolve().parents[2]
 SCENES_DIR = REPO / "datasets" / "scenes"
 SHARED_DATA = REPO.parent / "shared" / "data"
-
-
-def _json_safe(o: Any) -> Any:
-    if isinstance(o, dict):
-        return {k: _json_safe(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_json_safe(v) for v in o]
-    if isinstance(o, np.generic):
-        o = o.item()
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
 
 
 # ------------------------------------------------------------------ the bench
@@ -260,7 +248,7 @@ def run_mapping_bench(out_dir: Path, frames: int = 20, quick: bool = False) -> i
     report["runtime_s"] = time.perf_counter() - t_begin
     report["targets"] = evaluate_targets(report)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "mapping.json").write_text(json.dumps(_json_safe(report), indent=1))
+    write_file(out_dir / "mapping.json", strict_json.dumps(report, indent=1) + "\n")
     print(format_report(report))
     print(f"wrote {out_dir / 'mapping.json'}")
     return 0

@@ -12,7 +12,6 @@ table, writes ``planners.json`` and one picture per family (seed 0, every planne
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from collections import Counter
@@ -23,6 +22,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from outcrop import strict_json
+from outcrop.output_files import write_file
 from outcrop.planning.clearance_grid import plan_grid
 from outcrop.planning.field import FieldConfig, SigmoidField
 from outcrop.planning.moving_points import MovingPointsConfig
@@ -147,7 +148,7 @@ def run_planner_bench(
         "field_scaling": field_scaling(),
         "runs": runs,
     }
-    (out_dir / "planners.json").write_text(json.dumps(report, indent=1, default=_json_default))
+    write_file(out_dir / "planners.json", strict_json.dumps(report, indent=1) + "\n")
     print(format_report(report))
     print(f"wrote {out_dir / 'planners.json'} and {len(fams)} plots in {out_dir}")
     return 0
@@ -182,12 +183,6 @@ def best_time_ms(
             break
         best = min(best, plan_scene(scene, config, fld).result.time_ms)
     return best
-
-
-def _json_default(o: object) -> object:
-    if isinstance(o, np.generic):
-        return o.item()
-    raise TypeError(type(o))
 
 
 def _add_length_ratios(runs: list[dict]) -> None:

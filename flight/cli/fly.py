@@ -22,8 +22,8 @@ from __future__ import annotations
 import argparse
 import asyncio
 import datetime
-import json
 import math
+import re
 import signal
 import socket
 import sys
@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from outcrop import strict_json
 from outcrop.flight.cli.flight_plots import plot_recording
 from outcrop.flight.cli.options import parse_point, write_json
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
@@ -47,6 +48,7 @@ from outcrop.flight.recording import FlightRecorder
 from outcrop.flight.runner import print_progress
 from outcrop.flight.strategy import Strategy
 from outcrop.flight.vehicle import Clock, WallClock
+from outcrop.output_files import OutputError, claim_dir, claim_file
 from outcrop.planning.obstacles import SceneError
 from outcrop.planning.scene import Scene, load_scene
 
@@ -74,10 +76,14 @@ def run_fly(args: argparse.Namespace) -> int:
         return 1
     quiet_mavsdk_log()
     recorder = FlightRecorder(setup.out_dir, setup.sensor.model, setup.sensor.cam2body)
+    interrupt = _Interrupted(recorder)  # until the recording is closed
     try:
-        result = asyncio.run(_fly(args, setup, recorder))
-    except BaseException:
-        recorder.abort()
+        result = asyncio.run(_fly(args, setup, recorder, interrupt))
+    except BaseException as exc:  # stopped at once, or a bug: what is known is kept
+        hard = isinstance(exc, KeyboardInterrupt)
+        why = "stopped at once" if hard else " ".join(f"{type(exc).__name__}: {exc}".split())
+        stopped = {"status": "INTERRUPTED" if hard else "ERROR", "reason": why}
+        recorder.abort(stopped, getattr(setup.navigator, "occupancy", None))
         raise
     result.recording = str(setup.out_dir)
     summary = result.to_json()
@@ -95,10 +101,11 @@ def run_fly(args: argparse.Namespace) -> int:
     below = np.asarray(result.track_true_clearance_m) < wanted - 0.01
     draw = lambda root: plot_recording(root, lo, hi, legs, below)  # noqa: E731
     recorder.finish(summary, occupancy, draw=draw)
+    interrupt.close()
     if args.json:
         write_json(summary, args.json)
     if args.json != "-":
-        print(json.dumps(summary))
+        print(strict_json.dumps(summary))
     if result.status != "REACHED":
         print(f"outcrop fly: {result.status}: {result.reason}", file=sys.stderr)
         return 1
@@ -106,17 +113,11 @@ def run_fly(args: argparse.Namespace) -> int:
 
 
 def _prepare(args: argparse.Namespace) -> _Setup:
-    if args.connect is None and args.synthetic_depth is not None:
-        raise MissionError(
-            "--synthetic-depth goes with --connect (with --sim the scene is the sim's)"
-        )
-    if args.connect is not None and args.synthetic_depth is None:
-        raise MissionError(
-            "--connect needs --synthetic-depth SCENE: no live depth sensor is "
-            "wired into outcrop fly yet"
-        )
+    _check_mode(args)
     scene_path = args.synthetic_depth if args.connect else (args.sim or BUNDLED_SCENE)
     scene = load_scene(scene_path)
+    if not args.connect:
+        _check_take_off(scene)
     if args.mission:
         if args.cruise_m_s is not None:
             raise MissionError(
@@ -129,6 +130,7 @@ def _prepare(args: argparse.Namespace) -> _Setup:
         except ValueError as exc:
             raise MissionError(str(exc)) from None
         mission = Mission.to_goal(goal, 2.0 if args.cruise_m_s is None else args.cruise_m_s)
+    _check_inside(scene, mission, "--goal" if args.goal else "waypoints")
     model = args.sensor or (
         "teraranger-evo-60m" if mission.strategy == "sidestep" else "realsense-d435"
     )
@@ -137,10 +139,99 @@ def _prepare(args: argparse.Namespace) -> _Setup:
     navigator = _navigator(scene, mission, sensor, clearance, floor)
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H-%M-%S")
     out_dir = Path(args.out) if args.out else Path("out") / f"flight-{stamp}"
-    if out_dir.exists() and any(out_dir.iterdir()):
-        raise MissionError(f"--out {out_dir}: exists and is not empty; refusing to overwrite")
+    inputs = [p for p in (scene_path, args.mission) if p is not None]
+    try:
+        if args.json:
+            claim_file(args.json, "--json", args.force, inputs)
+        claim_dir(out_dir, "--out", args.force, inputs)
+    except OutputError as exc:
+        raise MissionError(str(exc)) from None
     config = FlightConfig(timeout_s=args.timeout_s, on_interrupt=args.on_interrupt)
     return _Setup(scene, mission, sensor, navigator, out_dir, config)
+
+
+_NOT_WITH_CONNECT = (
+    ("lockstep", "--lockstep"), ("time_scale", "--time-scale"), ("gust_m_s2", "--gust-m-s2"),
+)  # fmt: skip
+_NOT_WITH_LOCKSTEP = (("time_scale", "--time-scale"), ("connect_timeout_s", "--connect-timeout-s"))
+
+
+def _check_mode(args: argparse.Namespace) -> None:
+    """Options that do not apply to the chosen mode are errors naming the option; then the
+    defaults of those left unset."""
+    if args.connect is None and args.synthetic_depth is not None:
+        raise MissionError(
+            "--synthetic-depth goes with --connect (with --sim the scene is the sim's)"
+        )
+    if args.connect is not None:
+        if args.synthetic_depth is None:
+            raise MissionError(
+                "--connect needs --synthetic-depth SCENE: no live depth sensor is "
+                "wired into outcrop fly yet"
+            )
+        _check_link_url(args.connect)
+        for attr, option in _NOT_WITH_CONNECT:
+            if getattr(args, attr) not in (None, False):
+                raise MissionError(
+                    f"{option} goes with --sim: with --connect the vehicle is a real PX4"
+                )
+    if args.lockstep:
+        for attr, option in _NOT_WITH_LOCKSTEP:
+            if getattr(args, attr) is not None:
+                raise MissionError(
+                    f"{option} does not apply to --lockstep (simulated time, no MAVLink link)"
+                )
+    args.time_scale = 1.0 if args.time_scale is None else args.time_scale
+    args.gust_m_s2 = 0.0 if args.gust_m_s2 is None else args.gust_m_s2
+    args.connect_timeout_s = 10.0 if args.connect_timeout_s is None else args.connect_timeout_s
+
+
+_URL = re.compile(
+    r"^(?:(?:udpin|udpout|tcpin|tcpout)://[^:/\s]+:(?P<port>\d+)|serial://[^:\s]+(?::\d+)?)$"
+)
+
+
+def _check_link_url(url: str) -> None:
+    """MissionError before anything starts when ``url`` is not a MAVSDK connection URL."""
+    match = _URL.match(url)
+    port = match.group("port") if match else None
+    if match is None or (port is not None and not 1 <= int(port) <= 65535):
+        raise MissionError(
+            f"--connect {url!r}: expected a MAVSDK URL such as udpin://0.0.0.0:14540, "
+            "udpout://HOST:PORT, tcpout://HOST:PORT or serial:///dev/ttyACM0:57600"
+        )
+
+
+def _check_inside(scene: Scene, mission: Mission, what: str) -> None:
+    """MissionError naming ``what`` when a point to fly to leaves less than the vehicle's
+    radius inside the scene's bounds (the geofence)."""
+    r = scene.vehicle_radius_m
+    lo, hi = scene.bounds_min_W + r, scene.bounds_max_W - r
+    for point in mission.waypoints_W:
+        if np.any(point < lo) or np.any(point > hi):
+            raise MissionError(
+                f"{what}: {point.tolist()} leaves less than the vehicle's radius ({r:g} m) "
+                f"inside the bounds min {scene.bounds_min_W.tolist()} max "
+                f"{scene.bounds_max_W.tolist()} of {scene.name}"
+            )
+
+
+def _check_take_off(scene: Scene) -> None:
+    """The simulated vehicle boots on the ground below the scene's start and climbs to it:
+    MissionError when that column comes within the vehicle's radius of an obstacle."""
+    start = scene.start_W
+    heights = np.linspace(0.0, start[2], max(2, int(math.ceil(start[2] / 0.05)) + 1))
+    column = np.column_stack([np.full_like(heights, start[0]), np.full_like(heights, start[1]),
+                              heights])  # fmt: skip
+    clearance = scene.geometry.signed_distance(column)
+    worst = int(np.argmin(clearance))
+    if clearance[worst] <= scene.vehicle_radius_m:
+        raise MissionError(
+            f"{scene.name}: the climb from the ground to the start {start.tolist()} passes "
+            f"{max(clearance[worst], 0.0):.2f} m from an obstacle at height "
+            f"{heights[worst]:.2f} m, within the vehicle's radius "
+            f"({scene.vehicle_radius_m:g} m): the vehicle cannot take off there"
+        )
 
 
 def _clearances(args: argparse.Namespace, mission: Mission) -> tuple[float, float]:
@@ -186,16 +277,35 @@ def _navigator(
 
 
 class _Interrupted:
-    """Ctrl-C and SIGTERM, caught while the flight runs: the runner brakes and ends the
-    flight its way (a second one stops the program at once, as usual)."""
+    """Ctrl-C and SIGTERM, caught while the flight runs and its recording is written: at
+    the first the runner brakes and ends the flight its way; a second cuts that ending
+    short (no waiting for the landing: ``outcrop.flight.interruption``), the recording
+    still closed.  A third, or one once the recording is closed, is passed on: it stops
+    the program at once, as usual."""
 
-    def __init__(self) -> None:
+    def __init__(self, recorder: FlightRecorder) -> None:
         self.why: str | None = None
+        self._recorder = recorder
         self._previous = {sig: signal.signal(sig, self._caught) for sig in _SIGNALS}
 
-    def _caught(self, signum: int, _frame: object) -> None:
-        self.why = f"interrupted ({signal.Signals(signum).name})"
+    def _caught(self, signum: int, frame: Any) -> None:
+        name = signal.Signals(signum).name
+        if self._recorder.closed:
+            self._pass_on(signum, frame)
+        elif self.why is None:
+            self.why = f"interrupted ({name})"
+        else:
+            self.why = f"interrupted again ({name})"
+            self.close()
+
+    def _pass_on(self, signum: int, frame: Any) -> None:
+        """The handler that was there before has it."""
+        previous = self._previous[signal.Signals(signum)]
         self.close()
+        if callable(previous):
+            previous(signum, frame)
+        elif previous == signal.SIG_DFL:
+            signal.raise_signal(signum)
 
     def __call__(self) -> str | None:
         return self.why
@@ -208,15 +318,7 @@ class _Interrupted:
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-async def _fly(args: argparse.Namespace, s: _Setup, recorder: FlightRecorder) -> FlightResult:
-    interrupt = _Interrupted()
-    try:
-        return await _fly_with(args, s, recorder, interrupt)
-    finally:
-        interrupt.close()
-
-
-async def _fly_with(
+async def _fly(
     args: argparse.Namespace, s: _Setup, recorder: FlightRecorder, interrupt: _Interrupted
 ) -> FlightResult:
     from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep

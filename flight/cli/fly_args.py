@@ -5,11 +5,22 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from outcrop.flight.cli.options import number_in
 from outcrop.flight.flight_config import ON_INTERRUPT
 
-__all__ = ["FLY_SENSORS", "add_fly_parser"]
+__all__ = ["FLY_SENSORS", "add_fly_parser", "add_force"]
 
 FLY_SENSORS = ("realsense-d435", "teraranger-evo-64px", "teraranger-evo-60m")
+
+
+def add_force(parser: argparse.ArgumentParser) -> None:
+    """The ``--force`` every command that writes has (see outcrop.output_files)."""
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing output (by default an existing file or non-empty folder "
+        "is refused)",
+    )
 
 
 def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -56,22 +67,22 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     fly.add_argument(
         "--cruise-m-s",
-        type=float,
+        type=number_in(0, 10, above=True),
         default=None,
         metavar="V",
-        help="with --goal: cruise speed [m/s] (default 2; a mission file has its own)",
+        help="with --goal: cruise speed [m/s] (default 2; up to 10; a mission file has its own)",
     )
     fly.add_argument(
         "--clearance-m",
-        type=float,
+        type=number_in(0, 10),
         default=None,
         metavar="M",
         help="distance to keep from obstacle surfaces beyond the vehicle radius "
-        "(default: the mission's, else 0.5)",
+        "(default: the mission's, else 0.5; 0-10)",
     )
     fly.add_argument(
         "--min-clearance-m",
-        type=float,
+        type=number_in(0, 10),
         default=None,
         metavar="M",
         help="the clearance floor: where no path keeps --clearance-m, plan with less, down "
@@ -82,6 +93,7 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--out", metavar="DIR", help="recording folder (default out/flight-<UTC time>)"
     )
     fly.add_argument("--json", metavar="OUT", help="write the summary here (- = stdout)")
+    add_force(fly)
     fly.add_argument(
         "--lockstep",
         action="store_true",
@@ -89,25 +101,29 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     fly.add_argument(
         "--time-scale",
-        type=float,
-        default=1.0,
+        type=number_in(0, 100, above=True),
         metavar="S",
-        help="with --sim: simulated seconds per wall-clock second",
+        help="with --sim over MAVSDK (not --lockstep): simulated seconds per wall-clock "
+        "second (default 1; up to 100)",
     )
     fly.add_argument(
         "--gust-m-s2",
-        type=float,
-        default=0.0,
+        type=number_in(0, 20),
         metavar="G",
-        help="with --sim: wind-gust strength [m/s^2]",
+        help="with --sim: wind-gust strength [m/s^2] (default 0; up to 20)",
     )
-    fly.add_argument("--seed", type=int, default=0, help="seed of gusts and sensor noise")
+    fly.add_argument(
+        "--seed",
+        type=number_in(0, 2**31 - 2, integer=True),
+        default=0,
+        help="seed of gusts and sensor noise (default 0)",
+    )
     fly.add_argument(
         "--connect-timeout-s",
-        type=float,
-        default=10.0,
+        type=number_in(0, 600, above=True),
         metavar="T",
-        help="longest wait for the vehicle to answer",
+        help="with --connect or --sim over MAVSDK: longest wait for the vehicle to answer "
+        "[s] (default 10; up to 600)",
     )
     fly.add_argument(
         "--on-interrupt",
@@ -118,9 +134,10 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     fly.add_argument(
         "--timeout-s",
-        type=float,
+        type=number_in(0, 86400, above=True),
         default=None,
         metavar="T",
-        help="longest mission time after take-off (default from the distance and the bounds)",
+        help="longest mission time after take-off [s] (default from the distance and the "
+        "bounds; up to 86400)",
     )
     return fly

@@ -18,19 +18,29 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from outcrop.flight.cli.fly_args import add_fly_parser
-from outcrop.flight.cli.options import parse_point
+from outcrop import __version__
+from outcrop.flight.cli.fly_args import add_fly_parser, add_force
+from outcrop.flight.cli.options import OneLineParser, joined_negative_points, number_in
 from outcrop.flight.cli.sim import add_sim_parser, run_sim
 from outcrop.planning.ompl_planner import PLANNER_NAMES
 from outcrop.planning.planner import PLANNERS
 
+_SEEDS = number_in(1, 1000, integer=True)
+# what each benchmark writes in --out, refused there unless --force
+_BENCH_OUTPUTS = {
+    "planners": ("planners.json",),
+    "flight": ("flight.json", "flight_px4.json"),
+    "mapping": ("mapping.json",),
+}
+
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="outcrop",
         description="Plan and fly close to rock faces without hitting them. "
         "Units: metres, world ENU (x east, y north, z up).",
     )
+    parser.add_argument("--version", action="version", version=f"outcrop {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     plan = sub.add_parser(
@@ -46,17 +56,20 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--start", metavar="X,Y,Z", help="with --map: start [m, world]")
     plan.add_argument("--goal", metavar="X,Y,Z", help="with --map: goal [m, world]")
     plan.add_argument(
-        "--radius-m", type=float, default=0.35, metavar="R", help="with --map: vehicle radius [m]"
+        "--radius-m",
+        type=number_in(0, 5, above=True),
+        metavar="R",
+        help="with --map: vehicle radius [m] (default 0.35; up to 5)",
     )
     plan.add_argument(
         "--unknown",
         choices=("obstacle-in-range", "free"),
-        default="obstacle-in-range",
         help="with --map: unknown space within 5 m of the start is an obstacle (default), or free",
     )
     plan.add_argument(
         "--json", required=True, metavar="OUT", help="write the result here; - = stdout"
     )
+    add_force(plan)
     plan.add_argument(
         "--planner",
         choices=PLANNERS,
@@ -66,11 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     plan.add_argument(
         "--clearance-m",
-        type=float,
+        type=number_in(0, 10),
         default=0.5,
         metavar="M",
         help="distance to keep from every obstacle surface beyond the vehicle "
-        "radius [m] (default 0.5)",
+        "radius [m] (default 0.5; 0-10)",
     )
     plan.add_argument("--plot", metavar="PNG", help="also draw the path from above and the side")
     plan.add_argument(
@@ -79,13 +92,18 @@ def build_parser() -> argparse.ArgumentParser:
         default="rrt-connect",
         help="OMPL planner for --planner ompl and for the fallback",
     )
-    plan.add_argument("--seed", type=int, default=0, help="seed of the sampling planners")
+    plan.add_argument(
+        "--seed",
+        type=number_in(0, 2**31 - 2, integer=True),
+        default=0,
+        help="seed of the sampling planners (default 0)",
+    )
     plan.add_argument(
         "--resolution-m",
-        type=float,
+        type=number_in(0.01, 10),
         metavar="R",
         help="voxel size of the field's obstacle boxes [m] (default: from the "
-        "scene's size, 0.1-1.0)",
+        "scene's size, 0.1-1.0; at least 0.01 and at most 1e9 voxels in the bounds)",
     )
 
     replay = sub.add_parser(
@@ -99,14 +117,25 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--out", required=True, metavar="DIR", help="output folder")
     replay.add_argument("--goal", metavar="X,Y,Z", help="plan to this point [m, world]")
     replay.add_argument(
-        "--resolution-m", type=float, default=0.05, metavar="R", help="voxel size [m]"
+        "--resolution-m",
+        type=number_in(0.01, 1),
+        default=0.05,
+        metavar="R",
+        help="voxel size [m] (default 0.05; 0.01-1)",
     )
     replay.add_argument(
-        "--clearance-m", type=float, default=0.2, metavar="M", help="clearance of the plan [m]"
+        "--clearance-m",
+        type=number_in(0, 10),
+        metavar="M",
+        help="with --goal: clearance of the plan [m] (default 0.2; 0-10)",
     )
     replay.add_argument(
-        "--radius-m", type=float, default=0.35, metavar="R", help="vehicle radius of the plan [m]"
+        "--radius-m",
+        type=number_in(0, 5, above=True),
+        metavar="R",
+        help="with --goal: vehicle radius of the plan [m] (default 0.35; up to 5)",
     )
+    add_force(replay)
 
     add_sim_parser(sub)
     add_fly_parser(sub)
@@ -118,12 +147,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run every planner on every scene of the scenario families; print a "
         "table and write JSON and one plot per family.",
     )
-    bp.add_argument("--seeds", type=int, default=20, help="scenes per family (default 20)")
+    bp.add_argument("--seeds", type=_SEEDS, default=20, help="scenes per family (default 20)")
     bp.add_argument("--out", default="out/bench", metavar="DIR", help="output folder")
+    add_force(bp)
     bp.add_argument("--families", nargs="+", metavar="F", help="only these families")
     bp.add_argument(
         "--clearance-m",
-        type=float,
+        type=number_in(0, 10),
         default=0.5,
         metavar="M",
         help="clearance beyond the vehicle radius [m]; wall-opening is planned with at most "
@@ -136,8 +166,9 @@ def build_parser() -> argparse.ArgumentParser:
         "U-traps and outcrop faces with the RealSense and the Evo 64px sensor models: success, "
         "time to goal, replans, loop latency; a table with the targets and flight.json.",
     )
-    bf.add_argument("--seeds", type=int, default=20, help="scenes per family (default 20)")
+    bf.add_argument("--seeds", type=_SEEDS, default=20, help="scenes per family (default 20)")
     bf.add_argument("--out", default="out/bench", metavar="DIR", help="output folder")
+    add_force(bf)
     bf.add_argument("--families", nargs="+", metavar="F", help="only these families")
     bf.add_argument("--sensors", nargs="+", metavar="S", help="only these sensor models")
     bf.add_argument(
@@ -168,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     br.add_argument(
         "--out", default="out/bench/px4_response", metavar="DIR", help="where --px4 writes"
     )
+    add_force(br)
     bm = bench_sub.add_parser(
         "mapping",
         help="OctoMap fusion speed and accuracy per sensor model",
@@ -176,14 +208,20 @@ def build_parser() -> argparse.ArgumentParser:
         "fly-by of bundled scenes, and the real kitchen replay; a table with the targets and "
         "mapping.json.",
     )
-    bm.add_argument("--frames", type=int, default=20, help="frames per camera sequence")
+    bm.add_argument(
+        "--frames",
+        type=number_in(1, 1000, integer=True),
+        default=20,
+        help="frames per camera sequence (default 20)",
+    )
     bm.add_argument("--out", default="out/bench", metavar="DIR", help="output folder")
+    add_force(bm)
     bm.add_argument("--quick", action="store_true", help="a few frames, one resolution")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(joined_negative_points(sys.argv[1:] if argv is None else argv))
     try:
         if args.command == "plan":
             from outcrop.flight.cli.plan import run_plan
@@ -192,17 +230,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "replay":
             from outcrop.flight.cli.replay import run_replay
 
-            goal = parse_point(args.goal, "--goal") if args.goal else None
-            return run_replay(
-                Path(args.dataset), Path(args.out), goal, args.resolution_m, args.clearance_m,
-                args.radius_m,
-            )  # fmt: skip
+            return run_replay(args)
         if args.command == "sim":
             return run_sim(args)
         if args.command == "fly":
             from outcrop.flight.cli.fly import run_fly
 
             return run_fly(args)
+        _claim_bench_outputs(args)
         if args.bench == "flight":
             from outcrop.flight.bench.flights import run_flight_bench
 
@@ -229,6 +264,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         print(f"outcrop {args.command}: {exc}", file=sys.stderr)
         return 2
+
+
+def _claim_bench_outputs(args: argparse.Namespace) -> None:
+    from outcrop.output_files import claim_dir, claim_file
+
+    if args.bench == "response":
+        if args.px4:
+            claim_dir(args.out, "--out", args.force)
+        return
+    for name in _BENCH_OUTPUTS[args.bench]:
+        claim_file(Path(args.out) / name, f"--out {args.out}:", args.force)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from outcrop.flight.cli.options import parse_point, write_json
+from outcrop.output_files import claim_file, temporary_sibling
+from outcrop.planning.limits import check_resolution_fits
 from outcrop.planning.obstacles import SceneError
 from outcrop.planning.ompl_planner import OmplConfig
 from outcrop.planning.planner import (
@@ -45,26 +47,40 @@ def invalid_json(planner: str, status: PlanStatus, reason: str) -> dict:
     }
 
 
+_MAP_ONLY = (("start", "--start"), ("goal", "--goal"), ("radius_m", "--radius-m"),
+             ("unknown", "--unknown"))  # fmt: skip
+
+
 def run_plan(args: argparse.Namespace) -> int:
-    try:
-        config = PlannerConfig(
-            planner=args.planner,
-            clearance_m=args.clearance_m,
-            resolution_m=args.resolution_m,
-            ompl=OmplConfig(planner=args.ompl_planner, seed=args.seed),
-        )
-    except ValueError as exc:
-        print(f"outcrop plan: {exc}", file=sys.stderr)
-        return 2
     if (args.scene is None) == (args.map is None):
         print("outcrop plan: give either a scene file or --map MAP.bt", file=sys.stderr)
         return 2
+    if args.map is None:
+        given = [option for attr, option in _MAP_ONLY if getattr(args, attr) is not None]
+        if given:
+            print(f"outcrop plan: {given[0]} goes with --map (a scene file has its own)",
+                  file=sys.stderr)  # fmt: skip
+            return 2
+    inputs = [p for p in (args.scene, args.map) if p is not None]
+    claim_file(args.json, "--json", args.force, inputs)
+    if args.plot:
+        claim_file(args.plot, "--plot", args.force, inputs + [args.json])
+    config = PlannerConfig(
+        planner=args.planner,
+        clearance_m=args.clearance_m,
+        resolution_m=args.resolution_m,
+        ompl=OmplConfig(planner=args.ompl_planner, seed=args.seed),
+    )
     if args.map is not None and args.resolution_m is None:
         config = replace(config, resolution_m=_MAP_BOX_RESOLUTION_M)
     extra: dict = {}
     try:
         if args.map is None:
             scene = load_scene(args.scene)
+            if args.resolution_m is not None:
+                check_resolution_fits(
+                    args.resolution_m, scene.bounds_min_W, scene.bounds_max_W, "--resolution-m"
+                )
         else:
             scene, extra = _map_scene(args)
     except SceneError as exc:
@@ -75,17 +91,23 @@ def run_plan(args: argparse.Namespace) -> int:
     outcome = plan_scene(scene, config, field)
     result = outcome.to_json()
     result["metrics"].update(extra)
-    write_json(result, args.json)
     if args.plot:
         from outcrop.planning.plot import plot_paths
 
-        plot_paths(
-            scene,
-            obstacle_boxes(field),
-            [(_label(outcome), outcome.result.path_W)],
-            args.plot,
-            f"{scene.name}: {_summary(outcome)}",
-        )
+        plot = Path(args.plot)
+        building = temporary_sibling(plot)
+        try:
+            plot_paths(
+                scene,
+                obstacle_boxes(field),
+                [(_label(outcome), outcome.result.path_W)],
+                building,
+                f"{scene.name}: {_summary(outcome)}",
+            )
+            building.replace(plot)
+        finally:
+            building.unlink(missing_ok=True)
+    write_json(result, args.json)
     line = _summary(outcome)
     stream = sys.stderr if args.json == "-" else sys.stdout
     if not outcome.result.is_exact:
@@ -112,8 +134,10 @@ def _map_scene(args: argparse.Namespace) -> tuple[Scene, dict]:
         occupancy = OccupancyMap.load(args.map)
     except (ValueError, MapFileError, OSError) as exc:
         raise SceneError(f"{args.map}: {exc}") from None
+    radius_m = 0.35 if args.radius_m is None else args.radius_m
+    unknown = args.unknown or "obstacle-in-range"
     scene, report = scene_from_map(
-        occupancy, start, goal, args.radius_m, ExtractionConfig(unknown=args.unknown),
+        occupancy, start, goal, radius_m, ExtractionConfig(unknown=unknown),
         name=Path(args.map).stem,
     )  # fmt: skip
     return scene, {

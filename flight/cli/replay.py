@@ -9,7 +9,7 @@ occupied voxels from above and from the side, with the path) and, with ``--goal`
 
 from __future__ import annotations
 
-import json
+import argparse
 import sys
 import time
 from collections.abc import Sequence
@@ -19,10 +19,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from outcrop.flight.cli.options import write_json
+from outcrop import strict_json
+from outcrop.flight.cli.options import parse_point, write_json
 from outcrop.mapping.extract import ExtractionConfig, ObstacleExtractor
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.mapping.occupancy_types import MappingConfig
+from outcrop.output_files import claim_dir, staged_dir
 from outcrop.perception.dataset import DepthDataset
 from outcrop.perception.dataset_format import DatasetError
 from outcrop.perception.filters import DepthFilterConfig, filter_depth
@@ -40,16 +42,43 @@ def _stats_ms(values: list[float]) -> dict:
             "total": float(a.sum())}  # fmt: skip
 
 
-def run_replay(
-    dataset: Path, out_dir: Path, goal: Sequence[float] | None, resolution_m: float,
-    clearance_m: float, radius_m: float = 0.35,
-) -> int:  # fmt: skip
-    """Replay ``dataset`` into ``out_dir``; returns the exit code."""
+def run_replay(args: argparse.Namespace) -> int:
+    """Run ``outcrop replay``: every option checked and the output claimed before the first
+    frame; the outputs are built in a temporary folder that becomes ``--out`` when complete
+    (a failed or interrupted replay leaves nothing); returns the exit code."""
+    if args.goal is None:
+        for attr, option in (("clearance_m", "--clearance-m"), ("radius_m", "--radius-m")):
+            if getattr(args, attr) is not None:
+                raise ValueError(f"{option} goes with --goal (it is a setting of the plan)")
+    goal = parse_point(args.goal, "--goal") if args.goal else None
+    dataset, out_dir = Path(args.dataset), Path(args.out)
+    claim_dir(out_dir, "--out", args.force, [dataset])
     try:
         source = DepthDataset.open(dataset)
     except DatasetError as exc:
         print(f"outcrop replay: {exc}", file=sys.stderr)
         return 1
+    clearance_m = 0.2 if args.clearance_m is None else args.clearance_m
+    radius_m = 0.35 if args.radius_m is None else args.radius_m
+    try:
+        with staged_dir(out_dir) as building:
+            code = _replay(source, dataset.name, building, goal, args.resolution_m,
+                           clearance_m, radius_m)  # fmt: skip
+    except _ReplayFailed as exc:
+        print(f"outcrop replay: {exc}", file=sys.stderr)
+        return 1
+    print(f"wrote {out_dir}")
+    return code
+
+
+class _ReplayFailed(Exception):
+    """A replay that produced nothing to keep; the message is the reason."""
+
+
+def _replay(
+    source: DepthDataset, name: str, out_dir: Path, goal: Sequence[float] | None,
+    resolution_m: float, clearance_m: float, radius_m: float,
+) -> int:  # fmt: skip
     model = source.sensor.model
     mapping = MappingConfig(resolution_m=resolution_m, max_range_m=model.max_range_m)
     occupancy = OccupancyMap(mapping)
@@ -68,8 +97,7 @@ def run_replay(
             break
         except DatasetError as exc:
             bar.close()
-            print(f"outcrop replay: {exc}", file=sys.stderr)
-            return 1
+            raise _ReplayFailed(str(exc)) from None
         t1 = time.perf_counter()
         points_W = replace(frame, depth_m=filter_depth(frame.depth_m, filters)).points_W()
         t2 = time.perf_counter()
@@ -90,12 +118,10 @@ def run_replay(
     processing_s = time.perf_counter() - t_start
     summary = source.summary
     if not poses:
-        print(f"outcrop replay: no frame could be used ({summary.describe()})", file=sys.stderr)
-        return 1
-    out_dir.mkdir(parents=True, exist_ok=True)
+        raise _ReplayFailed(f"no frame could be used ({summary.describe()})")
     occupancy.save(out_dir / "map.bt")
     boxes = extractor.boxes()
-    (out_dir / "obstacles.json").write_text(json.dumps({
+    (out_dir / "obstacles.json").write_text(strict_json.dumps({
         "resolution_m": resolution_m, "frame": "world",
         "n_boxes": int(len(boxes.lo_W)),
         "boxes": [{"lo": [round(float(v), 4) for v in a], "hi": [round(float(v), 4) for v in b]}
@@ -112,10 +138,10 @@ def run_replay(
     code = 0
     if goal is not None:
         code, path = _plan(occupancy, poses[-1], goal, clearance_m, radius_m, out_dir)
-    (out_dir / "timings.json").write_text(json.dumps(timings, indent=1) + "\n")
-    plot_map(boxes.lo_W, boxes.hi_W, np.array(poses), path, out_dir / "map.png", dataset.name)
+    (out_dir / "timings.json").write_text(strict_json.dumps(timings, indent=1) + "\n")
+    plot_map(boxes.lo_W, boxes.hi_W, np.array(poses), path, out_dir / "map.png", name)
     print(f"replayed {len(poses)} frames in {processing_s:.2f} s ({summary.describe()}); "
-          f"{len(boxes.lo_W)} obstacle boxes; wrote {out_dir}")  # fmt: skip
+          f"{len(boxes.lo_W)} obstacle boxes")  # fmt: skip
     return code
 
 

@@ -12,9 +12,10 @@ exits 1 with one line on stderr.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from typing import TYPE_CHECKING, Any
+
+from outcrop.flight.cli.options import number_in
 
 if TYPE_CHECKING:  # the simulator (pymavlink) is imported only when ``sim`` runs
     from outcrop.flight.sim.state import CrashRecord, Px4Mode
@@ -40,29 +41,34 @@ def add_sim_parser(subparsers: Any) -> argparse.ArgumentParser:
     sim.add_argument("scene", help="scene file (JSON or YAML, see ARCHITECTURE.md)")
     sim.add_argument(
         "--port",
-        type=int,
+        type=number_in(1, 65535, integer=True),
         default=PX4_SITL_PORT,
         metavar="N",
         help=f"UDP port on 127.0.0.1 the vehicle sends to (default {PX4_SITL_PORT})",
     )
     sim.add_argument(
         "--time-scale",
-        type=float,
+        type=number_in(0, 100, above=True),
         default=1.0,
         metavar="S",
-        help="simulated seconds per wall-clock second (default 1)",
+        help="simulated seconds per wall-clock second (default 1; up to 100)",
     )
     sim.add_argument(
         "--gust-m-s2",
-        type=float,
+        type=number_in(0, 20),
         default=0.0,
         metavar="G",
-        help="standard deviation of the wind-gust acceleration [m/s^2] (default 0)",
+        help="standard deviation of the wind-gust acceleration [m/s^2] (default 0; up to 20)",
     )
-    sim.add_argument("--seed", type=int, default=0, help="seed of the gusts (default 0)")
+    sim.add_argument(
+        "--seed",
+        type=number_in(0, 2**31 - 2, integer=True),
+        default=0,
+        help="seed of the gusts (default 0)",
+    )
     sim.add_argument(
         "--duration-s",
-        type=float,
+        type=number_in(0, 1e7, above=True),
         metavar="T",
         help="stop after T simulated seconds (default: run until Ctrl-C)",
     )
@@ -82,10 +88,6 @@ def run_sim(args: argparse.Namespace) -> int:
     except SceneError as exc:
         print(f"outcrop sim: {exc}", file=sys.stderr)
         return 1
-    if not (math.isfinite(args.time_scale) and args.time_scale > 0.0):
-        raise ValueError(f"--time-scale must be finite and > 0, got {args.time_scale}")
-    if args.duration_s is not None and not args.duration_s > 0.0:
-        raise ValueError(f"--duration-s must be > 0, got {args.duration_s}")
     config = SimVehicleConfig(
         gcs_port=args.port,
         vehicle_radius_m=scene.vehicle_radius_m,

@@ -15,6 +15,7 @@ A set point computed at one control tick reaches the simulated vehicle at the ne
 
 from __future__ import annotations
 
+import asyncio
 import math
 from collections.abc import Callable
 from typing import Any
@@ -90,19 +91,24 @@ class LockstepVehicle:
         return self.sim.time_s
 
     async def sleep_until(self, time_s: float) -> None:
-        """Step the simulator until ``time_s``; the pending set point goes out first."""
+        """Step the simulator until ``time_s``; the pending set point goes out first.  The
+        event loop gets a turn (whoever watches the flight, e.g. for an interrupt)."""
         if self._pending is not None:
             self.sim.deliver(self._pending)
             self._pending = None
         while self.sim.time_s < time_s - 1e-9:
             self.sim.step(self.dt_s)
+        await asyncio.sleep(0)
 
     async def _wait(self, what: str, timeout_s: float, done: Callable[[], bool]) -> None:
+        """Step the simulator until ``done()``, giving the event loop a turn each step (a
+        wait can be cancelled); LinkError ``"TIMEOUT"`` after ``timeout_s``."""
         deadline = self.sim.time_s + timeout_s
         while not done():
             if self.sim.time_s >= deadline:
                 raise LinkError(f"{what}: not done within {timeout_s:g} s", "TIMEOUT")
             self.sim.step(self.dt_s)
+            await asyncio.sleep(0)
 
     # ------------------------------------------------------------------ commands
     def _command(self, what: str, command: int, *params: float) -> None:
