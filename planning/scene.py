@@ -1,7 +1,7 @@
 """Scene files: bounds, start, goal, vehicle and obstacles known in advance.
 
 The file format is the "Scene file" contract of ARCHITECTURE.md: JSON (or YAML with the
-same keys when PyYAML is installed), world ENU metres::
+same keys), world ENU metres::
 
     {"bounds": {"min": [-5, -5, 0], "max": [55, 25, 20]},
      "start": [0, 0, 2], "goal": [50, 10, 4],
@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from outcrop import strict_json
+from outcrop import strict_json, strict_yaml
 from outcrop.planning.geometry import SceneGeometry
 from outcrop.planning.limits import MAX_VEHICLE_RADIUS_M, check_extent, check_obstacle
 from outcrop.planning.obstacles import (
@@ -251,7 +251,7 @@ def scene_from_dict(
 
 
 def load_scene(path: str | Path) -> Scene:
-    """Read a scene file (``.json``; ``.yaml``/``.yml`` when PyYAML is installed).
+    """Read a scene file (``.json``, ``.yaml`` or ``.yml``).
 
     Mesh paths in the file are relative to the file's directory. The scene's name is the
     file's ``name`` key, else the file stem.
@@ -277,37 +277,10 @@ def load_scene(path: str | Path) -> Scene:
             raise SceneError(f"{path.name}: {err}") from None
     else:
         try:
-            import yaml
-        except ImportError:
-            raise SceneError(
-                f"{path.name}: reading YAML needs PyYAML (pip install pyyaml)"
-            ) from None
-        try:
-            data = yaml.load(text, Loader=_strict_yaml_loader(yaml))  # noqa: S506 - a SafeLoader
-        except yaml.YAMLError as err:
-            reason = " ".join(str(err).split())
-            raise SceneError(f"{path.name}: invalid YAML: {reason}") from err
-        except RecursionError:
-            raise SceneError(f"{path.name}: nested too deep to be a scene") from None
+            data = strict_yaml.loads(text)
+        except strict_yaml.YamlInputError as err:
+            raise SceneError(f"{path.name}: {err}") from None
     return scene_from_dict(data, base_dir=path.parent, name=path.stem)
-
-
-def _strict_yaml_loader(yaml: Any) -> Any:
-    """PyYAML's SafeLoader that refuses a key given twice (plain PyYAML keeps the last)."""
-
-    class StrictLoader(yaml.SafeLoader):
-        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
-            seen: set[Any] = set()
-            for key_node, _ in node.value:
-                key = self.construct_object(key_node, deep=deep)
-                if key in seen:
-                    raise yaml.constructor.ConstructorError(
-                        None, None, f"duplicate key {key!r}", key_node.start_mark
-                    )
-                seen.add(key)
-            return super().construct_mapping(node, deep=deep)
-
-    return StrictLoader
 
 
 def scene_to_dict(scene: Scene, base_dir: Path | None = None) -> dict[str, Any]:

@@ -8,6 +8,10 @@ import numpy as np
 import pytest
 
 from outcrop.flight.cli.main import main
+from outcrop.mapping.occupancy import OccupancyMap
+from outcrop.mapping.occupancy_compare import occupied_iou
+from outcrop.mapping.occupancy_types import MappingConfig
+from outcrop.perception.dataset import DepthDataset
 from outcrop.perception.dataset_writer import DatasetWriter
 from outcrop.perception.frame import sensor_model
 from outcrop.perception.synthetic import NoiseConfig, SyntheticDepthCamera, look_at
@@ -133,3 +137,20 @@ def test_the_real_freiburg_octomap_is_plannable(shared_data, tmp_path, capsys):
     assert result["metrics"]["map_resolution_m"] == 0.05
     assert result["metrics"]["occupied_boxes"] > 10000
     assert result["min_clearance_m"] >= 0.45
+
+
+def test_no_filter_fuses_the_frames_as_recorded(shared_data, tmp_path, capsys):
+    """With --no-filter the replay's map is a plain OctoMap fusion of the recorded frames
+    (its fast insertion against OctoMap's own, on the real kitchen sequence)."""
+    kitchen = shared_data / "kitchen_7scenes"
+    assert main(["replay", str(kitchen), "--out", str(tmp_path / "r"), "--no-filter"]) == 0
+    capsys.readouterr()
+    replayed = OccupancyMap.load(tmp_path / "r" / "map.bt")
+    source = DepthDataset.open(kitchen)
+    config = MappingConfig(resolution_m=0.05, max_range_m=source.sensor.model.max_range_m)
+    plain = OccupancyMap(config)
+    for frame in source:
+        plain.insert_points_plain(frame.points_W(), frame.origin_W)
+    assert occupied_iou(replayed, plain) >= 0.97
+    timings = json.loads((tmp_path / "r" / "timings.json").read_text())
+    assert timings["filtered"] is False

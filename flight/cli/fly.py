@@ -36,12 +36,13 @@ import numpy as np
 from outcrop import strict_json
 from outcrop.flight.cli.flight_plots import plot_recording
 from outcrop.flight.cli.options import parse_point, write_json
-from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
+from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, SceneDepthSensor
 from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.link_flight import fly_over_link
 from outcrop.flight.mavsdk_session import quiet_mavsdk_log
 from outcrop.flight.mission import Mission, MissionError, load_mission
+from outcrop.flight.mount import MountError, load_mount
 from outcrop.flight.navigator import Navigator
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.recording import FlightRecorder
@@ -134,12 +135,16 @@ def _prepare(args: argparse.Namespace) -> _Setup:
     model = args.sensor or (
         "teraranger-evo-60m" if mission.strategy == "sidestep" else "realsense-d435"
     )
-    sensor = SceneDepthSensor(scene, DepthSensorConfig(model=model, seed=args.seed))
+    try:
+        cam2body = load_mount(args.mount) if args.mount else FORWARD_CAM2BODY
+    except MountError as exc:
+        raise MissionError(str(exc)) from None
+    sensor = SceneDepthSensor(scene, DepthSensorConfig(model=model, seed=args.seed), cam2body)
     clearance, floor = _clearances(args, mission)
     navigator = _navigator(scene, mission, sensor, clearance, floor)
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H-%M-%S")
     out_dir = Path(args.out) if args.out else Path("out") / f"flight-{stamp}"
-    inputs = [p for p in (scene_path, args.mission) if p is not None]
+    inputs = [p for p in (scene_path, args.mission, args.mount) if p is not None]
     try:
         if args.json:
             claim_file(args.json, "--json", args.force, inputs)

@@ -66,6 +66,12 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
         "strategy uses teraranger-evo-60m)",
     )
     fly.add_argument(
+        "--mount",
+        metavar="FILE",
+        help="sensor mount (YAML/JSON: frame FRD|FLU, position_m, rpy_deg; see "
+        "datasets/mounts/); default forward-looking at the body origin",
+    )
+    fly.add_argument(
         "--cruise-m-s",
         type=number_in(0, 10, above=True),
         default=None,

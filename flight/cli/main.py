@@ -135,6 +135,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="R",
         help="with --goal: vehicle radius of the plan [m] (default 0.35; up to 5)",
     )
+    replay.add_argument(
+        "--no-filter",
+        action="store_true",
+        help="fuse the frames as recorded (no range clipping, edge-flyer, speckle or median "
+        "filter), e.g. to compare the map with another OctoMap fusion of the same frames",
+    )
     add_force(replay)
 
     add_sim_parser(sub)

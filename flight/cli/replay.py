@@ -1,6 +1,7 @@
 """``outcrop replay DATASET --out DIR [--goal X,Y,Z]``: a recorded sequence → map, obstacles, plan.
 
-Each frame is filtered (range clipping, edge flyers, speckles, median), back-projected,
+Each frame is filtered (range clipping, edge flyers, speckles, median; not with
+``--no-filter``), back-projected,
 fused into the OctoMap (fast path) and the obstacle boxes of the blocks it changed are
 merged again.  Writes ``map.bt``, ``obstacles.json``, ``timings.json``, ``map.png`` (the
 occupied voxels from above and from the side, with the path) and, with ``--goal``,
@@ -63,7 +64,7 @@ def run_replay(args: argparse.Namespace) -> int:
     try:
         with staged_dir(out_dir) as building:
             code = _replay(source, dataset.name, building, goal, args.resolution_m,
-                           clearance_m, radius_m)  # fmt: skip
+                           clearance_m, radius_m, not args.no_filter)  # fmt: skip
     except _ReplayFailed as exc:
         print(f"outcrop replay: {exc}", file=sys.stderr)
         return 1
@@ -77,7 +78,7 @@ class _ReplayFailed(Exception):
 
 def _replay(
     source: DepthDataset, name: str, out_dir: Path, goal: Sequence[float] | None,
-    resolution_m: float, clearance_m: float, radius_m: float,
+    resolution_m: float, clearance_m: float, radius_m: float, filtered: bool,
 ) -> int:  # fmt: skip
     model = source.sensor.model
     mapping = MappingConfig(resolution_m=resolution_m, max_range_m=model.max_range_m)
@@ -99,7 +100,9 @@ def _replay(
             bar.close()
             raise _ReplayFailed(str(exc)) from None
         t1 = time.perf_counter()
-        points_W = replace(frame, depth_m=filter_depth(frame.depth_m, filters)).points_W()
+        if filtered:
+            frame = replace(frame, depth_m=filter_depth(frame.depth_m, filters))
+        points_W = frame.points_W()
         t2 = time.perf_counter()
         report = occupancy.insert_points(points_W, frame.origin_W)
         t3 = time.perf_counter()
@@ -130,7 +133,7 @@ def _replay(
     timings = {
         "frames_used": len(poses), "frames_listed": summary.n_listed,
         "skipped": {reason.name: n for reason, n in summary.skipped.items()},
-        "incomplete_recording": summary.incomplete,
+        "incomplete_recording": summary.incomplete, "filtered": filtered,
         "processing_s": processing_s, "stages_ms": {k: _stats_ms(v) for k, v in stages.items()},
         "occupied_boxes": int(len(boxes.lo_W)),
     }  # fmt: skip
