@@ -174,3 +174,13 @@ def test_version(capsys) -> None:
 
 def test_the_table_covers_every_command() -> None:
     assert {r[2][0] for r in ROWS} == {"plan", "replay", "fly", "sim", "bench"}
+
+
+def test_what_outcrop_writes_is_strict_json(tmp_path, capsys) -> None:
+    """Nothing to be near: the plan's clearance is infinite, written as null (it was
+    ``Infinity``, which strict parsers refuse)."""
+    (tmp_path / "s.json").write_text(_scene(obstacles=[]))
+    assert main(["plan", str(tmp_path / "s.json"), "--json", str(tmp_path / "o.json")]) == 0
+    text = (tmp_path / "o.json").read_text()
+    result = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} written"))
+    assert result["status"] == "EXACT" and result["min_clearance_m"] is None
