@@ -14,6 +14,7 @@ from sim_gcs import CALM, DT_S, make_lockstep, run_for, run_until, start_offboar
 from outcrop.flight.sim.dynamics import DynamicsConfig
 from outcrop.flight.sim.state import (
     EARTH_RADIUS_M,
+    GeodeticOrigin,
     LandedState,
     Px4Mode,
     SimSnapshot,
@@ -310,12 +311,11 @@ def test_spawn_point_is_home_in_the_world_frame() -> None:
         home = [m for m in gcs.received if m.get_type() == "HOME_POSITION"][-1]
         assert (home.x, home.y, home.z) == pytest.approx((-3.0, 5.0, 0.0))
         cfg = sim.config
-        lat_deg = cfg.home_lat_deg + math.degrees(-3.0 / EARTH_RADIUS_M)
-        lon_deg = cfg.home_lon_deg + math.degrees(
-            5.0 / (EARTH_RADIUS_M * math.cos(math.radians(cfg.home_lat_deg)))
+        distance, bearing = _distance_bearing(
+            cfg.home_lat_deg, cfg.home_lon_deg, home.latitude / 1e7, home.longitude / 1e7
         )
-        assert home.latitude == pytest.approx(lat_deg * 1e7, abs=1)
-        assert home.longitude == pytest.approx(lon_deg * 1e7, abs=1)
+        assert distance == pytest.approx(math.hypot(5.0, -3.0), abs=0.02)
+        assert bearing == pytest.approx(math.atan2(5.0, -3.0), abs=1e-2)
         assert home.altitude == round(cfg.home_alt_amsl_m * 1000)
         run_for(sim, 0.1)
         position = [m for m in gcs.drain() if m.get_type() == "GLOBAL_POSITION_INT"][-1]
@@ -339,3 +339,32 @@ def test_spawn_point_is_home_in_the_world_frame() -> None:
         np.testing.assert_allclose(sim.position_W, [5.0, -3.0, 0.0], atol=0.35)
         assert sim.errors == []
     gcs.close()
+
+
+def _distance_bearing(lat0_deg: float, lon0_deg: float, lat_deg: float, lon_deg: float):
+    """Great-circle distance [m] on PX4's sphere and initial bearing [rad, clockwise from
+    north] from the first point to the second (haversine; independent of the simulator's
+    formula)."""
+    p0, p1 = math.radians(lat0_deg), math.radians(lat_deg)
+    dlat, dlon = p1 - p0, math.radians(lon_deg - lon0_deg)
+    h = math.sin(dlat / 2) ** 2 + math.cos(p0) * math.cos(p1) * math.sin(dlon / 2) ** 2
+    distance = 2 * EARTH_RADIUS_M * math.asin(math.sqrt(h))
+    bearing = math.atan2(
+        math.sin(dlon) * math.cos(p1),
+        math.cos(p0) * math.sin(p1) - math.sin(p0) * math.cos(p1) * math.cos(dlon),
+    )
+    return distance, bearing
+
+
+@pytest.mark.parametrize("east_north", [(1000.0, 1000.0), (-250.0, 40.0), (0.0, -3.0)])
+def test_the_global_position_is_px4_s_projection_of_the_local_one(east_north) -> None:
+    """PX4's map projection is azimuthal equidistant on a sphere of 6 371 km: the reported
+    latitude and longitude lie at the local point's distance and bearing from the origin
+    along the sphere (not a flat earth, nor the WGS-84 ellipsoid)."""
+    origin = GeodeticOrigin(-25.3444, 131.0369, 863.0)
+    east, north = east_north
+    lat_e7, lon_e7, alt_mm = origin.to_geodetic(np.array([east, north, 2.0]))
+    distance, bearing = _distance_bearing(-25.3444, 131.0369, lat_e7 / 1e7, lon_e7 / 1e7)
+    assert distance == pytest.approx(math.hypot(east, north), abs=0.02)  # degE7: ~1 cm
+    assert bearing == pytest.approx(math.atan2(east, north), abs=1e-4)
+    assert alt_mm == 865_000

@@ -31,7 +31,8 @@ __all__ = [
     "take_snapshot",
 ]
 
-EARTH_RADIUS_M = 6_378_137.0
+EARTH_RADIUS_M = 6_371_000.0
+"""The sphere of PX4's map projection (``CONSTANTS_RADIUS_OF_EARTH`` of its geo library)."""
 
 
 class Px4Mode(enum.IntEnum):
@@ -74,13 +75,24 @@ class GeodeticOrigin:
     alt_amsl_m: float
 
     def to_geodetic(self, position_W: NDArray[np.float64]) -> tuple[int, int, int]:
-        """Latitude and longitude [degE7] and altitude AMSL [mm] of a world ENU point [m]
-        (flat-earth approximation about the origin)."""
-        x, y, z = (float(v) for v in position_W)
-        lat = self.lat_deg + math.degrees(y / EARTH_RADIUS_M)
-        lon = self.lon_deg + math.degrees(
-            x / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg)))
-        )
+        """Latitude and longitude [degE7] and altitude AMSL [mm] of a world ENU point [m],
+        as PX4 relates its local frame to the globe: the inverse of its map projection
+        (azimuthal equidistant about the origin on a sphere of :data:`EARTH_RADIUS_M`,
+        ``MapProjection::reproject``), so that the global position the simulator reports
+        is where PX4 would put the same local position."""
+        east, north, z = (float(v) for v in position_W)
+        x, y = north / EARTH_RADIUS_M, east / EARTH_RADIUS_M  # angles on the sphere [rad]
+        lat0, lon0 = math.radians(self.lat_deg), math.radians(self.lon_deg)
+        c = math.hypot(x, y)
+        if c > 0.0:
+            sin_c, cos_c = math.sin(c), math.cos(c)
+            lat_rad = math.asin(cos_c * math.sin(lat0) + x * sin_c * math.cos(lat0) / c)
+            lon_rad = lon0 + math.atan2(
+                y * sin_c, c * math.cos(lat0) * cos_c - x * math.sin(lat0) * sin_c
+            )
+        else:
+            lat_rad, lon_rad = lat0, lon0
+        lat, lon = math.degrees(lat_rad), math.degrees(lon_rad)
         return (
             int(round(lat * 1e7)),
             int(round(lon * 1e7)),
