@@ -177,9 +177,9 @@ def test_second_ctrl_c_during_a_real_time_landing_ends_the_wait(tmp_path: Path) 
 
 
 def test_ctrl_c_during_a_real_time_take_off_holds_at_once(tmp_path: Path) -> None:
-    flight = Flight(tmp_path, "--time-scale", "2", "--on-interrupt", "hold")
+    flight = Flight(tmp_path, "--on-interrupt", "hold")  # real time: a climb of seconds
     flight.wait_for("arming; taking off")
-    time.sleep(1.0)  # climbing under PX4's take-off
+    time.sleep(0.5)  # climbing under PX4's take-off (at 2x it was over within 1.5 s)
     sent = flight.send(signal.SIGINT)
     seen = flight.wait_for("INTERRUPTED:", timeout_s=10.0)
     code, summary, ended = flight.end(timeout_s=30.0)
