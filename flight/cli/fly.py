@@ -51,7 +51,7 @@ from outcrop.flight.strategy import Strategy
 from outcrop.flight.vehicle import Clock, WallClock
 from outcrop.output_files import OutputError, claim_dir, claim_file
 from outcrop.planning.obstacles import SceneError
-from outcrop.planning.scene import Scene, load_scene
+from outcrop.planning.scene import Scene, is_inside_bounds, load_scene
 
 __all__ = ["run_fly"]
 
@@ -213,7 +213,7 @@ def _check_inside(scene: Scene, mission: Mission, what: str) -> None:
     r = scene.vehicle_radius_m
     lo, hi = scene.bounds_min_W + r, scene.bounds_max_W - r
     for point in mission.waypoints_W:
-        if np.any(point < lo) or np.any(point > hi):
+        if not is_inside_bounds(point, lo, hi):  # the scene's own test of start and goal
             raise MissionError(
                 f"{what}: {point.tolist()} leaves less than the vehicle's radius ({r:g} m) "
                 f"inside the bounds min {scene.bounds_min_W.tolist()} max "
