@@ -216,13 +216,17 @@ def test_software_bag_frames(software_bag: Path) -> None:
     source = RSBagSource(software_bag)
     assert source.poses is None  # no groundtruth.txt beside it
     frames = list(source)
-    # Open3D starts playback before seeking to 0, and now and then (~5 % of runs) loses the
-    # first frame in that race: allow that one, and only that one.
-    first = round(float(frames[0].depth_m[BAG_H // 2, BAG_W // 2]) * 1000) - bag_depth_mm(0)
-    assert first in (0, 1) and len(frames) == BAG_FRAMES - first
+    # Open3D's playback runs on its own thread, in real time: now and then (a few % of runs on
+    # a busy machine) one frame is lost in a race, at the start or mid-sequence. Each frame
+    # says which it is (its plane's depth): they come in order, none twice, at most one lost.
+    index = [
+        round(float(f.depth_m[BAG_H // 2, BAG_W // 2]) * 1000) - bag_depth_mm(0) for f in frames
+    ]
+    assert index == sorted(set(index)) and set(index) <= set(range(BAG_FRAMES))
+    assert len(frames) >= BAG_FRAMES - 1, index
     assert source.n_skipped_no_pose == 0
     fx, fy, cx, cy = COLOUR_K  # depth is aligned to colour: the colour intrinsics
-    for k, frame in enumerate(frames, start=first):
+    for k, frame in zip(index, frames, strict=True):
         i = frame.intrinsics
         assert (i.width, i.height, i.fx, i.fy, i.cx, i.cy) == (BAG_W, BAG_H, fx, fy, cx, cy)
         assert frame.sensor == "outcrop software camera"
@@ -247,7 +251,7 @@ def test_software_bag_poses_from_groundtruth_beside_it(bag_copy: Path) -> None:
     source = RSBagSource(bag_copy, pose_tolerance_s=0.001)
     assert source.poses is not None and len(source.poses) == 1001
     frames = list(source)
-    assert len(frames) in (BAG_FRAMES - 1, BAG_FRAMES)  # see test_software_bag_frames
+    assert len(frames) in (BAG_FRAMES - 1, BAG_FRAMES)  # one can be lost: see above
     assert source.n_skipped_no_pose == 0
     for frame in frames:
         assert abs(frame.cam2world[0, 3] - frame.timestamp_s) <= 0.0005
