@@ -19,16 +19,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from outcrop.perception.frame import DepthFrame, Intrinsics, SensorModel, sensor_model
+from outcrop.perception.mount import FORWARD_CAM2BODY, body_to_world
 from outcrop.perception.synthetic import SyntheticDepthCamera
 from outcrop.planning.scene import Scene
 from outcrop.planning.tessellate import scene_triangles
 
-__all__ = ["FORWARD_CAM2BODY", "DepthSensorConfig", "SceneDepthSensor", "body_to_world"]
-
-FORWARD_CAM2BODY = np.array(
-    [[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
-)
-"""Optical frame of a forward-looking sensor at the body origin, in body FLU (4, 4)."""
+__all__ = ["DepthSensorConfig", "SceneDepthSensor"]
 
 DEFAULT_RATE_HZ = {"realsense-d435": 15.0, "teraranger-evo-64px": 15.0}
 
@@ -79,22 +75,6 @@ class DepthSensorConfig:
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate_hz must be finite and > 0, got {rate}")
         return 1.0 / rate
-
-
-def body_to_world(
-    position_W: NDArray[np.float64], roll_rad: float, pitch_rad: float, yaw_rad: float
-) -> NDArray[np.float64]:
-    """Body (FLU) pose in world ENU, (4, 4), from position and ENU/FLU Euler angles."""
-    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
-    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
-    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
-    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    pose = np.eye(4)
-    pose[:3, :3] = rz @ ry @ rx
-    pose[:3, 3] = position_W
-    return pose
 
 
 class SceneDepthSensor:

@@ -26,7 +26,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from outcrop.flight.blind_look import BlindConfig, BlindLook
-from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
 from outcrop.flight.landing import LAND_DRIFT_M, LandingRoute, landing_route
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.looked_at import LookedAt
@@ -39,6 +38,7 @@ from outcrop.flight.vertical_look import LookConfig, VerticalLook
 from outcrop.mapping.extract import ObstacleExtractor
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.perception.frame import DepthFrame, SensorModel
+from outcrop.perception.mount import FORWARD_CAM2BODY, body_to_world
 from outcrop.planning.box_geometry import BoxGeometry
 from outcrop.planning.planner import PlannerConfig
 

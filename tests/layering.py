@@ -31,9 +31,15 @@ FOLDERS = {
 }
 BARE = ("perception", "mapping", "planning", "flight")
 SIM = "outcrop.flight.sim"
-SHARED = ("outcrop.flight", "outcrop.flight.vehicle", "outcrop.flight.ned")
+SHARED = (
+    "outcrop.flight",
+    "outcrop.flight.vehicle",
+    "outcrop.flight.ned",
+    "outcrop.flight.depth_sensor",
+)
 """Runtime modules the simulator may import: the flight package itself (its ``__init__``
-runs whenever a subpackage is imported), the vehicle's value types and ENU ↔ NED."""
+runs whenever a subpackage is imported), the vehicle's value types, ENU ↔ NED and the
+scene-rendering depth sensor (the simulator's sensor emulators render with it)."""
 # (package prefix, rank, name); the longest matching prefix decides
 LAYERS = (
     ("outcrop", 0, "the outcrop package"),

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from outcrop.flight.blind_look import BackOff, BlindConfig, BlindLook
-from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, body_to_world
+from outcrop.flight.depth_sensor import DepthSensorConfig
 from outcrop.flight.live_map import LiveMap
 from outcrop.flight.looked_at import LookedAt
 from outcrop.flight.navigator_config import NavigatorConfig
@@ -16,6 +16,7 @@ from outcrop.flight.path_follower import PathFollower
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.mapping.occupancy_types import MappingConfig
 from outcrop.perception.frame import SENSORS
+from outcrop.perception.mount import FORWARD_CAM2BODY, body_to_world
 from outcrop.planning.box_geometry import BoxGeometry
 
 LO, HI = np.array([0.0, -5.0, 0.0]), np.array([12.0, 5.0, 6.0])

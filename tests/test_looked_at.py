@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
 from outcrop.flight.looked_at import LookedAt
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.mapping.occupancy_types import MappingConfig
 from outcrop.perception.frame import SENSORS
+from outcrop.perception.mount import FORWARD_CAM2BODY, body_to_world
 
 REALSENSE, EVO = SENSORS["realsense-d435"], SENSORS["teraranger-evo-64px"]
 

@@ -10,8 +10,14 @@ import numpy as np
 import pytest
 from conftest import REPO, SCENES
 
-from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, SceneDepthSensor, body_to_world
-from outcrop.flight.mount import MountError, load_mount, mount_cam2body
+from outcrop.flight.depth_sensor import SceneDepthSensor
+from outcrop.perception.mount import (
+    FORWARD_CAM2BODY,
+    MountError,
+    body_to_world,
+    load_mount,
+    mount_cam2body,
+)
 from outcrop.planning.scene import load_scene
 
 MOUNTS = REPO / "datasets" / "mounts"

@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, body_to_world
+from outcrop.flight.depth_sensor import DepthSensorConfig
 from outcrop.flight.navigator import Navigator
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.perception.frame import SENSORS, DepthFrame
+from outcrop.perception.mount import FORWARD_CAM2BODY, body_to_world
 
 LO, HI = np.array([-5.0, -10.0, 0.0]), np.array([20.0, 10.0, 8.0])
 HERE = np.array([0.0, 0.0, 2.0])

@@ -9,12 +9,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from outcrop.flight.depth_sensor import (
-    FORWARD_CAM2BODY,
-    DepthSensorConfig,
-    SceneDepthSensor,
-    body_to_world,
-)
+from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
 from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.mission import Mission, SidestepConfig
@@ -25,6 +20,7 @@ from outcrop.flight.sim.state import SimVehicleConfig
 from outcrop.flight.sim.vehicle import SimVehicle
 from outcrop.flight.strategy import Command
 from outcrop.perception.frame import SENSORS, DepthFrame
+from outcrop.perception.mount import FORWARD_CAM2BODY, body_to_world
 from outcrop.planning.scene import Scene, scene_from_dict
 
 BEAM = SENSORS["teraranger-evo-60m"]

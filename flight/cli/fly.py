@@ -36,13 +36,12 @@ import numpy as np
 from outcrop import strict_json
 from outcrop.flight.cli.flight_plots import plot_recording
 from outcrop.flight.cli.options import parse_point, write_json
-from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, DepthSensorConfig, SceneDepthSensor
+from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
 from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.link_flight import fly_over_link
 from outcrop.flight.mavsdk_session import quiet_mavsdk_log
 from outcrop.flight.mission import Mission, MissionError, load_mission
-from outcrop.flight.mount import MountError, load_mount
 from outcrop.flight.navigator import Navigator
 from outcrop.flight.navigator_config import NavigatorConfig
 from outcrop.flight.recording import FlightRecorder
@@ -50,6 +49,7 @@ from outcrop.flight.runner import print_progress
 from outcrop.flight.strategy import Strategy
 from outcrop.flight.vehicle import Clock, WallClock
 from outcrop.output_files import OutputError, claim_dir, claim_file
+from outcrop.perception.mount import FORWARD_CAM2BODY, MountError, load_mount
 from outcrop.planning.obstacles import SceneError
 from outcrop.planning.scene import Scene, is_inside_bounds, load_scene
 

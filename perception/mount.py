@@ -1,4 +1,5 @@
-"""Where the depth sensor sits on the vehicle and where it looks: the mount file.
+"""Where the depth sensor sits on the vehicle and where it looks: the mount file, and the
+body pose (:func:`body_to_world`) it is composed with.
 
 A mount file (``outcrop fly --mount FILE``, YAML or JSON) gives the sensor's position and
 orientation in the body frame, in the axes the user measured them in::
@@ -25,6 +26,7 @@ simulation as on an aircraft, and that the recording's ``sensor.json`` holds.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -32,9 +34,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from outcrop import strict_json, strict_yaml
-from outcrop.flight.depth_sensor import FORWARD_CAM2BODY, body_to_world
 
-__all__ = ["MAX_OFFSET_M", "MountError", "load_mount", "mount_cam2body"]
+__all__ = [
+    "FORWARD_CAM2BODY",
+    "MAX_OFFSET_M",
+    "MountError",
+    "body_to_world",
+    "load_mount",
+    "mount_cam2body",
+]
+
+FORWARD_CAM2BODY = np.array(
+    [[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
+"""Optical frame of a forward-looking sensor at the body origin, in body FLU (4, 4)."""
 
 MAX_OFFSET_M = 2.0
 """Farthest a sensor may sit from the body origin [m]."""
@@ -65,9 +78,7 @@ def load_mount(path: str | Path) -> NDArray[np.float64]:
         raise MountError(f"{p}: {exc}") from None
 
 
-def mount_cam2body(
-    position_m: Any, rpy_deg: Any, frame: str = "FLU"
-) -> NDArray[np.float64]:
+def mount_cam2body(position_m: Any, rpy_deg: Any, frame: str = "FLU") -> NDArray[np.float64]:
     """The ``cam2body`` (4, 4, optical frame in body FLU) of a sensor at ``position_m``
     turned by ``rpy_deg`` from forward-looking, both in ``frame`` axes (see the module)."""
     if frame not in ("FLU", "FRD"):
@@ -76,8 +87,7 @@ def mount_cam2body(
     angles = _vector(rpy_deg, "rpy_deg")
     if float(np.linalg.norm(position)) > MAX_OFFSET_M:
         raise MountError(
-            f"position_m: {position.tolist()} is more than {MAX_OFFSET_M:g} m from the body "
-            "origin"
+            f"position_m: {position.tolist()} is more than {MAX_OFFSET_M:g} m from the body origin"
         )
     if np.any(np.abs(angles) > 360.0):
         raise MountError(f"rpy_deg: {angles.tolist()}: each angle must be within ±360°")
@@ -110,3 +120,19 @@ def _vector(value: Any, key: str) -> NDArray[np.float64]:
         if np.all(np.isfinite(out)):
             return out
     raise MountError(f"{key}: expected three numbers, got {value!r}")
+
+
+def body_to_world(
+    position_W: NDArray[np.float64], roll_rad: float, pitch_rad: float, yaw_rad: float
+) -> NDArray[np.float64]:
+    """Body (FLU) pose in world ENU, (4, 4), from position and ENU/FLU Euler angles."""
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    pose = np.eye(4)
+    pose[:3, :3] = rz @ ry @ rx
+    pose[:3, 3] = position_W
+    return pose
