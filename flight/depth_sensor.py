@@ -14,15 +14,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from outcrop.perception.frame import DepthFrame, Intrinsics, SensorModel, sensor_model
 from outcrop.perception.mount import FORWARD_CAM2BODY, body_to_world
-from outcrop.perception.synthetic import SyntheticDepthCamera
+from outcrop.perception.synthetic import NoiseConfig, SyntheticDepthCamera
 from outcrop.planning.scene import Scene
 from outcrop.planning.tessellate import scene_triangles
+
+if TYPE_CHECKING:
+    from outcrop.flight.vehicle import SensorEvent
 
 __all__ = ["DepthSensorConfig", "SceneDepthSensor"]
 
@@ -87,6 +91,9 @@ class SceneDepthSensor:
     config : DepthSensorConfig
     cam2body : (4, 4) float64
         Sensor mount; default forward-looking at the body origin.
+    noise : NoiseConfig, optional
+        How readings depart from the truth; default the sensor's own model
+        (:meth:`NoiseConfig.for_sensor`).
     """
 
     def __init__(
@@ -94,6 +101,7 @@ class SceneDepthSensor:
         scene: Scene,
         config: DepthSensorConfig | None = None,
         cam2body: NDArray[np.float64] = FORWARD_CAM2BODY,
+        noise: NoiseConfig | None = None,
     ) -> None:
         self.config = config or DepthSensorConfig()
         self.model = self.config.sensor()
@@ -103,8 +111,14 @@ class SceneDepthSensor:
         if len(triangles) == 0:  # an empty scene: one far-away triangle nobody sees
             vertices = np.array([[1e6, 1e6, -1e6], [1e6 + 1, 1e6, -1e6], [1e6, 1e6 + 1, -1e6]])
             triangles = np.array([[0, 1, 2]])
-        self._camera = SyntheticDepthCamera(vertices, triangles, self.model, seed=self.config.seed)
+        self._camera = SyntheticDepthCamera(
+            vertices, triangles, self.model, noise, seed=self.config.seed
+        )
         self._next_s = -math.inf
+
+    def drain_events(self, time_s: float) -> list[SensorEvent]:
+        """None: the simulated sensor never fails."""
+        return []
 
     def due(self, time_s: float) -> bool:
         """True when a frame is due at ``time_s`` (the sensor's own rate)."""
@@ -124,3 +138,17 @@ class SceneDepthSensor:
         self._next_s += self.period_s
         cam2world = body_to_world(position_W, roll_rad, pitch_rad, yaw_rad) @ self.cam2body
         return self._camera.render(cam2world, time_s)
+
+    def true_range_m(
+        self,
+        position_W: NDArray[np.float64],
+        roll_rad: float,
+        pitch_rad: float,
+        yaw_rad: float,
+    ) -> NDArray[np.float64]:
+        """Noise-free distance along each pixel's ray from this body pose, (H, W) float64
+        [m], inf where the ray hits nothing; no range limits applied (a time-of-flight
+        emulator tells "too close" from "too far" with it)."""
+        cam2world = body_to_world(position_W, roll_rad, pitch_rad, yaw_rad) @ self.cam2body
+        depth = self._camera.true_depth(cam2world).astype(np.float64)
+        return depth * np.linalg.norm(self.model.intrinsics.rays_C(), axis=-1)

@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from outcrop.flight.vehicle import GeodeticPoint
+
 __all__ = ["FlightResult"]
 
 
@@ -39,7 +41,13 @@ class FlightResult:
     arrive from its driver) nor lock-step's waits for the planner."""
     tick_period_ms: list[float] = field(default_factory=list)
     """Wall-clock time between set points [ms] (real-time flights only)."""
+    depth: dict | None = None
+    """A live sensor's counts (``LiveDepth.counts``); None for a simulated one."""
     legs_W: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    home_W: NDArray[np.float64] | None = None
+    """PX4's home in world ENU [m]; None until the vehicle reported it."""
+    home_geodetic: GeodeticPoint | None = None
+    """PX4's home on the globe; None until the vehicle reported it."""
     track_W: list[NDArray[np.float64]] = field(default_factory=list)
     track_clearance_m: list[float] = field(default_factory=list)
     """The clearance the path flown at each tick was planned with [m] (NaN: none)."""
@@ -75,6 +83,7 @@ class FlightResult:
             "abandoned_plans": self.abandoned_plans,
             "tick_ms": _spread(self.tick_ms),
             "tick_period_ms": _spread(self.tick_period_ms),
+            "depth": self.depth,
         }
 
 

@@ -16,13 +16,13 @@ that re-sending so PX4 fails safe on its own.
 from __future__ import annotations
 
 import math
-import threading
 import time
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from outcrop.flight.link_home import read_home_geodetic, read_home_W
 from outcrop.flight.mavsdk_session import LinkConfig, MavsdkSession
 from outcrop.flight.ned import (
     enu2ned,
@@ -31,7 +31,10 @@ from outcrop.flight.ned import (
     yaw_enu_rad2ned_deg,
     yaw_ned_deg2enu_rad,
 )
-from outcrop.flight.vehicle import LinkError, TakeoffWatch, VehicleTelemetry
+from outcrop.flight.pose_feed import POSE_RATE_HZ, feed_pose_history
+from outcrop.flight.pose_history import PoseHistory
+from outcrop.flight.vehicle import GeodeticPoint, LinkError, TakeoffWatch, VehicleTelemetry
+from outcrop.flight.watchdog import Watchdog
 
 __all__ = ["VehicleLink"]
 
@@ -81,10 +84,7 @@ class VehicleLink(MavsdkSession):
         self._telemetry = TelemetryAsync(system)
         self._offboard: Any = OffboardAsync(system)
         self._is_stream_cut = False
-        self._fed_s = time.monotonic()
-        self._watchdog: threading.Thread | None = None
-        self._watchdog_stop = threading.Event()
-        self.watchdog_fired = False
+        self._watchdog: Watchdog | None = None
 
     def _release(self) -> None:
         self.stop_watchdog()
@@ -139,22 +139,24 @@ class VehicleLink(MavsdkSession):
         tel = self._telemetry
         await self._request("set position rate", tel.set_rate_position_velocity_ned(rate_hz))
         await self._request("set attitude rate", tel.set_rate_attitude_euler(rate_hz))
+        await self._request("set attitude rate", tel.set_rate_attitude_quaternion(rate_hz))
+
+    async def track_poses(self, history: PoseHistory, rate_hz: float = POSE_RATE_HZ) -> None:
+        """Keep ``history`` fed with PX4's positions and attitudes, asked for at ``rate_hz``,
+        until the link closes (:mod:`outcrop.flight.pose_feed`)."""
+        await self.request_telemetry_rate(rate_hz)
+        await self.watch(feed_pose_history(self._telemetry, history))
 
     async def home_W(self, timeout_s: float) -> NDArray[np.float64]:
         """Home as PX4 reports it (HOME_POSITION: where it armed, or booted), in its local
         frame, world ENU [m], not where the vehicle stands; LinkError ``"TIMEOUT"`` when
         none came within ``timeout_s``."""
-        found: list[NDArray[np.float64]] = []
+        return await read_home_W(self._telemetry, self._wait_until, timeout_s)
 
-        async def known() -> bool:
-            home = await self._telemetry.home()
-            ned = (home.local_north_m, home.local_east_m, home.local_down_m)
-            if all(math.isfinite(v) for v in ned):
-                found.append(ned2enu(ned))
-            return bool(found)
-
-        await self._wait_until(known, timeout_s, "PX4's home position")
-        return _frozen_vector(found[0])
+    async def home_geodetic(self, timeout_s: float) -> GeodeticPoint:
+        """Home's latitude, longitude [deg] and altitude AMSL [m] as PX4 reports it, as
+        :meth:`home_W` (:mod:`outcrop.flight.link_home`)."""
+        return await read_home_geodetic(self._telemetry, self._wait_until, timeout_s)
 
     async def arm(self) -> None:
         """Arm the motors, alone on the link (:meth:`check_alone`). Raises LinkError with
@@ -348,35 +350,29 @@ class VehicleLink(MavsdkSession):
         flying on toward a stale set point.  A dead process needs no watchdog: its MAVSDK
         dies with it.
         """
-        if not (math.isfinite(timeout_s) and timeout_s > 0):
-            raise ValueError(f"timeout_s must be finite and > 0, got {timeout_s}")
-        self.feed()
-        self._watchdog_stop.clear()
+        self.stop_watchdog()
+        self._watchdog = Watchdog(timeout_s, self._watchdog_cut)
 
-        def watch() -> None:
-            while not self._watchdog_stop.wait(timeout_s / 5.0):
-                if time.monotonic() - self._fed_s > timeout_s:
-                    self.watchdog_fired = True
-                    if not self._cut_stream_now():
-                        self._mavsdk.destroy()  # no plugin to destroy: end all traffic
-                    return
-
-        self._watchdog = threading.Thread(target=watch, name="setpoint-watchdog", daemon=True)
-        self._watchdog.start()
+    def _watchdog_cut(self) -> None:
+        if not self._cut_stream_now():
+            self._mavsdk.destroy()  # no plugin to destroy: end all traffic
 
     @property
     def watchdog_running(self) -> bool:
-        return self._watchdog is not None
+        return self._watchdog is not None and not self._watchdog.stopped
+
+    @property
+    def watchdog_fired(self) -> bool:
+        return self._watchdog is not None and self._watchdog.fired
 
     def feed(self) -> None:
         """The control loop is alive (see :meth:`start_watchdog`)."""
-        self._fed_s = time.monotonic()
+        if self._watchdog is not None:
+            self._watchdog.feed()
 
     def stop_watchdog(self) -> None:
         if self._watchdog is not None:
-            self._watchdog_stop.set()
-            self._watchdog.join(timeout=2.0)
-            self._watchdog = None
+            self._watchdog.stop()
 
     # ------------------------------------------------------------------ telemetry
     async def telemetry(self) -> VehicleTelemetry:

@@ -8,6 +8,7 @@ from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.interruption import unless_interrupted
 from outcrop.flight.link import VehicleLink
 from outcrop.flight.mission import Mission
+from outcrop.flight.pose_history import PoseHistory
 from outcrop.flight.recording import FlightRecorder
 from outcrop.flight.runner import Interrupt, Progress, fly_mission, print_progress
 from outcrop.flight.strategy import Strategy
@@ -34,10 +35,12 @@ async def fly_over_link(
     crash_probe: CrashProbe | None = None,
     interrupt: Interrupt | None = None,
     progress: Progress | None = print_progress,
+    pose_history: PoseHistory | None = None,
 ) -> FlightResult:
     """Connect MAVSDK to ``url`` and fly ``mission`` (see :func:`fly_mission`); LINK_LOST
     when nobody answers within ``connect_timeout_s``, INTERRUPTED when ``interrupt`` says
-    so meanwhile."""
+    so meanwhile.  ``pose_history``, when given, is fed from PX4's position and attitude
+    streams (a live sensor's frames are placed by it)."""
     connecting = VehicleLink.connect(url, connect_timeout_s)
     try:
         link, why = await unless_interrupted(
@@ -55,6 +58,8 @@ async def fly_over_link(
             link.start_watchdog(WATCHDOG_S)
 
     try:
+        if pose_history is not None:
+            await link.track_poses(pose_history)
         return await fly_mission(
             link, clock, depth, navigator, mission, config, recorder=recorder,
             clearance_probe=clearance_probe, crash_probe=crash_probe, progress=progress,

@@ -20,7 +20,7 @@ import json
 import math
 import time
 from collections import deque
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Coroutine
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -144,7 +144,7 @@ class MavsdkSession:
         self.config = config
         self._is_closed = False
         self._stream = StreamCheck()
-        self._watch: asyncio.Task[None] | None = None
+        self._watches: list[asyncio.Task[None]] = []
         self._watch_since = time.monotonic()
 
     # ------------------------------------------------------------------ lifecycle
@@ -209,18 +209,24 @@ class MavsdkSession:
                 ) from error
             raise
         session = cls(mavsdk_instance, system, handle, url, config)
-        session._watch = asyncio.ensure_future(session._watch_positions())
-        await asyncio.sleep(0)  # it subscribes now: the stream is watched from here on
+        await session.watch(session._watch_positions())
         return session
+
+    async def watch(self, stream: Coroutine[Any, Any, None]) -> None:
+        """Run ``stream`` (a coroutine that consumes MAVSDK subscriptions) until :meth:`close`;
+        it has subscribed when this returns."""
+        self._watches.append(asyncio.ensure_future(stream))
+        await asyncio.sleep(0)
 
     async def close(self) -> None:
         """Release MAVSDK (stops all traffic to the vehicle). Idempotent."""
         if self._is_closed:
             return
         self._is_closed = True
-        if self._watch is not None:  # its subscription ends before MAVSDK goes
-            self._watch.cancel()
-            await asyncio.wait({self._watch})
+        for task in self._watches:  # their subscriptions end before MAVSDK goes
+            task.cancel()
+        if self._watches:
+            await asyncio.wait(self._watches)
         self._release()
         self._mavsdk.destroy()
 
@@ -241,7 +247,7 @@ class MavsdkSession:
         """Raise LinkError ``"TWO_VEHICLES"`` when a second vehicle answers on the link:
         two autopilot system ids, or a position stream that contradicts itself, watched
         for ``ALONE_WINDOW_S`` since the connection (the rest of it is waited for)."""
-        if self._watch is None:
+        if not self._watches:  # not connected through connect(): nothing watched
             return
         await asyncio.sleep(max(0.05, self._watch_since + ALONE_WINDOW_S - time.monotonic()))
         systems = await self._mavsdk.get_systems()

@@ -1,4 +1,5 @@
-"""Missions: where to fly, as given on the command line or in a mission file.
+"""Missions: where to fly, as given on the command line, in a mission file or in a
+QGroundControl plan (``outcrop.flight.qgc_plan``).
 
 A mission file is JSON (world ENU metres)::
 
@@ -9,7 +10,15 @@ A mission file is JSON (world ENU metres)::
      "clearance_m": 0.5, "min_clearance_m": 0.2,
      "sidestep": {"safety_distance_m": 1.0, "step_m": 3.5, "side": "left"}}
 
-- ``waypoints`` (required): one or more points, flown in order;
+or, on the globe, ``"waypoints_lla": [[-25.34436, 131.03700, 3], ...], "altitude": "home"``
+in place of ``waypoints``:
+
+- ``waypoints`` (one of the two forms is required): one or more points, flown in order;
+- ``waypoints_lla``: the points as WGS-84 latitude and longitude [deg] and altitude [m],
+  placed in world ENU about PX4's home as PX4 places them (``outcrop.flight.geodetic``)
+  once the vehicle has reported its home, before take-off;
+- ``altitude`` (with ``waypoints_lla`` only): ``"home"`` (default: above home) or
+  ``"amsl"`` (above mean sea level);
 - ``return_home`` (default false): fly back above the take-off point and land there
   (the thesis's "4 points" test);
 - ``strategy``: ``"planner"`` (default: map, plan and replan) or ``"sidestep"`` (the
@@ -23,7 +32,8 @@ A mission file is JSON (world ENU metres)::
   ``"strategy": "sidestep"``).
 
 Unknown keys, keys given twice, NaN/Infinity and keys that do not apply to the strategy are
-errors that name the key.
+errors that name the key.  A waypoint on the globe that is not above home, or that lies
+outside the scene's bounds once placed, refuses the flight before take-off (REFUSED).
 """
 
 from __future__ import annotations
@@ -37,10 +47,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from outcrop import strict_json
+from outcrop.flight.geodetic import lat_lon_alt2enu
+from outcrop.flight.vehicle import GeodeticPoint
 
-__all__ = ["STRATEGIES", "Mission", "MissionError", "SidestepConfig", "load_mission"]
+__all__ = [
+    "ALTITUDES", "STRATEGIES", "GeodeticWaypoints", "Mission", "MissionError", "SidestepConfig",
+    "load_mission", "mission_from_dict",
+]  # fmt: skip
 
 STRATEGIES = ("planner", "sidestep")
+ALTITUDES = ("home", "amsl")
+"""What a geodetic waypoint's altitude is above: home, or mean sea level."""
 MAX_MISSION_BYTES = 4_000_000
 """Largest mission file read [bytes]."""
 MAX_WAYPOINTS = 10_000
@@ -78,8 +95,71 @@ class SidestepConfig:
 
 
 @dataclass(frozen=True)
+class GeodeticWaypoints:
+    """Waypoints on the globe, placed in world ENU once PX4's home is known
+    (:meth:`Mission.legs`).
+
+    Attributes
+    ----------
+    lat_lon_alt : ndarray, shape (N, 3), float64
+        WGS-84 latitude and longitude [deg] and altitude [m] of each waypoint; latitude and
+        longitude both NaN: straight above home (a take-off item without a position).
+    is_amsl : ndarray, shape (N,), bool
+        True: the altitude is above mean sea level; False: above home.
+    names : tuple of str
+        What each waypoint is called in errors (``"waypoints_lla[2]"``, ``"item 4"``).
+    """
+
+    lat_lon_alt: NDArray[np.float64]
+    is_amsl: NDArray[np.bool_]
+    names: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        lla = np.array(self.lat_lon_alt, dtype=np.float64)
+        if lla.ndim != 2 or lla.shape[1] != 3 or len(lla) == 0:
+            raise MissionError(f"geodetic waypoints: expected shape (N, 3), got {lla.shape}")
+        amsl = np.array(self.is_amsl, dtype=bool).reshape(-1)
+        if len(amsl) != len(lla) or len(self.names) != len(lla):
+            raise MissionError(
+                f"geodetic waypoints: {len(lla)} points, {len(amsl)} altitude references and "
+                f"{len(self.names)} names"
+            )
+        for name, (lat, lon, alt) in zip(self.names, lla.tolist(), strict=True):
+            above_home = math.isnan(lat) and math.isnan(lon)
+            if not (math.isfinite(alt) and (above_home or (abs(lat) <= 90 and abs(lon) <= 180))):
+                raise MissionError(
+                    f"{name}: expected latitude in [-90, 90] deg, longitude in [-180, 180] deg "
+                    f"and a finite altitude [m], got {[lat, lon, alt]}"
+                )
+        for array in (lla, amsl):
+            array.flags.writeable = False
+        object.__setattr__(self, "lat_lon_alt", lla)
+        object.__setattr__(self, "is_amsl", amsl)
+
+    def to_world(self, home_W: NDArray[np.float64], home: GeodeticPoint) -> NDArray[np.float64]:
+        """The waypoints in world ENU [m], (N, 3): about PX4's home, which is at ``home_W``
+        [m] in world ENU and at ``home`` on the globe.  MissionError naming the first
+        waypoint that is not above home."""
+        lla = self.lat_lon_alt
+        above_home = np.isnan(lla[:, 0])
+        amsl = np.where(self.is_amsl, lla[:, 2], home.alt_amsl_m + lla[:, 2])
+        points = np.column_stack([np.where(above_home, home.lat_deg, lla[:, 0]),
+                                  np.where(above_home, home.lon_deg, lla[:, 1]), amsl])  # fmt: skip
+        offsets = lat_lon_alt2enu(points, home)
+        low = np.flatnonzero(offsets[:, 2] <= 0.0)
+        if len(low):
+            i = int(low[0])
+            raise MissionError(
+                f"{self.names[i]} {lla[i].tolist()} is {offsets[i, 2]:.2f} m above PX4's home "
+                f"(at {home.alt_amsl_m:.2f} m AMSL): every waypoint must be above the ground"
+            )
+        return np.asarray(home_W, dtype=np.float64) + offsets
+
+
+@dataclass(frozen=True)
 class Mission:
-    """Waypoints in world ENU [m], flown in order, and how."""
+    """Waypoints, flown in order, and how: in world ENU [m] (``waypoints_W``), or on the
+    globe (``waypoints_geodetic``, with ``waypoints_W`` of shape (0, 3))."""
 
     waypoints_W: NDArray[np.float64]
     return_home: bool = False
@@ -88,10 +168,15 @@ class Mission:
     sidestep: SidestepConfig = field(default_factory=SidestepConfig)
     clearance_m: float | None = None
     min_clearance_m: float | None = None
+    waypoints_geodetic: GeodeticWaypoints | None = None
 
     def __post_init__(self) -> None:
         w = np.asarray(self.waypoints_W, dtype=np.float64)
-        if w.ndim != 2 or w.shape[1] != 3 or len(w) == 0 or not np.all(np.isfinite(w)):
+        if self.waypoints_geodetic is not None:
+            if w.size:
+                raise MissionError("waypoints and waypoints_lla: give one of the two, not both")
+            w = w.reshape(0, 3)
+        elif w.ndim != 2 or w.shape[1] != 3 or len(w) == 0 or not np.all(np.isfinite(w)):
             raise MissionError(f"waypoints: expected a list of [x, y, z] points, got {w.tolist()}")
         if np.any(w[:, 2] <= 0.0):
             raise MissionError(
@@ -124,17 +209,34 @@ class Mission:
             np.asarray(goal_W, dtype=np.float64).reshape(1, 3), False, "planner", cruise_speed_m_s
         )
 
-    def legs(self, home_W: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The points to fly to in order, home (at the first waypoint's height) last if asked."""
+    def legs(
+        self, home_W: NDArray[np.float64], home: GeodeticPoint | None = None
+    ) -> NDArray[np.float64]:
+        """The points to fly to in order, world ENU [m], (K, 3): the waypoints, then home
+        (at the first waypoint's height) if asked.
+
+        Parameters
+        ----------
+        home_W : ndarray, shape (3,), float64
+            PX4's home in world ENU [m].
+        home : GeodeticPoint, optional
+            PX4's home on the globe: geodetic waypoints are placed about it (MissionError
+            without it, or for a waypoint that is not above home).
+        """
+        waypoints = self.waypoints_W
+        if self.waypoints_geodetic is not None:
+            if home is None:
+                raise MissionError("waypoints on the globe need PX4's home on the globe")
+            waypoints = self.waypoints_geodetic.to_world(home_W, home)
         if not self.return_home:
-            return self.waypoints_W
-        home = np.array([home_W[0], home_W[1], self.waypoints_W[0, 2]])
-        return np.vstack([self.waypoints_W, home])
+            return waypoints
+        back = np.array([home_W[0], home_W[1], waypoints[0, 2]])
+        return np.vstack([waypoints, back])
 
 
 _KEYS = {
-    "waypoints", "return_home", "strategy", "cruise_speed_m_s", "sidestep", "clearance_m",
-    "min_clearance_m",
+    "waypoints", "waypoints_lla", "altitude", "return_home", "strategy", "cruise_speed_m_s",
+    "sidestep", "clearance_m", "min_clearance_m",
 }  # fmt: skip
 _SIDESTEP_KEYS = {"safety_distance_m", "step_m", "side"}
 
@@ -158,17 +260,7 @@ def mission_from_dict(data: Any) -> Mission:
     unknown = sorted(set(data) - _KEYS)
     if unknown:
         raise MissionError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(_KEYS))})")
-    if "waypoints" not in data:
-        raise MissionError("missing key 'waypoints'")
-    raw = data["waypoints"]
-    if isinstance(raw, list) and len(raw) > MAX_WAYPOINTS:
-        raise MissionError(
-            f"waypoints: {len(raw)} points, more than the {MAX_WAYPOINTS} a mission may hold"
-        )
-    if not isinstance(raw, list) or not all(
-        isinstance(p, list) and len(p) == 3 and all(_is_number(v) for v in p) for p in raw
-    ):
-        raise MissionError(f"waypoints: expected a list of [x, y, z] numbers, got {raw!r}")
+    local, geodetic = _waypoints(data)
     side = data.get("sidestep", {})
     if not isinstance(side, dict):
         raise MissionError(f"sidestep: expected an object, got {side!r}")
@@ -192,14 +284,42 @@ def mission_from_dict(data: Any) -> Mission:
     for name, value in zip(("clearance_m", "min_clearance_m"), clearances, strict=True):
         if value is not None and not _is_number(value):
             raise MissionError(f"{name}: expected a number, got {value!r}")
+    wanted, floor = (None if c is None else float(c) for c in clearances)
     return Mission(
-        np.array(raw, dtype=np.float64).reshape(-1, 3),
-        return_home,
-        strategy,
-        float(speed),
-        SidestepConfig(**side),
-        *(None if c is None else float(c) for c in clearances),
-    )
+        local, return_home, strategy, float(speed), SidestepConfig(**side), wanted, floor,
+        geodetic,
+    )  # fmt: skip
+
+
+def _waypoints(data: dict) -> tuple[NDArray[np.float64], GeodeticWaypoints | None]:
+    """The mission file's waypoints: in world ENU, or on the globe (then none in world ENU)."""
+    forms = [key for key in ("waypoints", "waypoints_lla") if key in data]
+    if not forms:
+        raise MissionError("missing key 'waypoints' (or 'waypoints_lla', on the globe)")
+    if len(forms) == 2:
+        raise MissionError("waypoints and waypoints_lla: give one of the two, not both")
+    key = forms[0]
+    if "altitude" in data and key == "waypoints":
+        raise MissionError("altitude: goes with waypoints_lla (waypoints are world ENU metres)")
+    raw = data[key]
+    if isinstance(raw, list) and len(raw) > MAX_WAYPOINTS:
+        raise MissionError(
+            f"{key}: {len(raw)} points, more than the {MAX_WAYPOINTS} a mission may hold"
+        )
+    if not isinstance(raw, list) or not all(
+        isinstance(p, list) and len(p) == 3 and all(_is_number(v) for v in p) for p in raw
+    ):
+        what = "[x, y, z]" if key == "waypoints" else "[latitude, longitude, altitude]"
+        raise MissionError(f"{key}: expected a list of {what} numbers, got {raw!r}")
+    points = np.array(raw, dtype=np.float64).reshape(-1, 3)
+    if key == "waypoints":
+        return points, None
+    altitude = data.get("altitude", "home")
+    if not isinstance(altitude, str) or altitude not in ALTITUDES:
+        raise MissionError(f"altitude: expected 'home' or 'amsl', got {altitude!r}")
+    names = tuple(f"waypoints_lla[{i}]" for i in range(len(points)))
+    amsl = np.full(len(points), altitude == "amsl")
+    return np.zeros((0, 3)), GeodeticWaypoints(points, amsl, names)
 
 
 def _is_number(value: Any) -> bool:

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "attitude_quaternion_ned2enu_rad",
     "enu2ned",
     "ned2enu",
     "wrap_deg",
@@ -120,3 +121,23 @@ def roll_pitch_frd_deg2flu_rad(roll_deg: float, pitch_deg: float) -> tuple[float
     points left).
     """
     return math.radians(roll_deg), -math.radians(pitch_deg)
+
+
+def attitude_quaternion_ned2enu_rad(
+    w: float, x: float, y: float, z: float
+) -> tuple[float, float, float]:
+    """PX4's attitude quaternion (body FRD → local NED, as in ``ATTITUDE_QUATERNION``) → body
+    FLU roll, pitch and world ENU yaw [rad], the angles :class:`VehicleTelemetry` holds.
+
+    The quaternion's Euler angles (Z-Y-X: yaw, pitch, roll, as PX4 defines them) are
+    converted as the Euler telemetry is (:func:`roll_pitch_frd_deg2flu_rad`,
+    :func:`yaw_ned_deg2enu_rad`)."""
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(n) and n > 0):
+        return math.nan, math.nan, math.nan
+    w, x, y, z = w / n, x / n, y / n, z / n
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    roll_flu, pitch_flu = roll_pitch_frd_deg2flu_rad(math.degrees(roll), math.degrees(pitch))
+    return roll_flu, pitch_flu, float(yaw_ned_deg2enu_rad(math.degrees(yaw)))

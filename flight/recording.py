@@ -11,6 +11,8 @@ What ``outcrop fly`` writes and ``outcrop replay`` reads back::
       flight.json      the flight summary (``outcrop fly --json``)
       flight_path.png, flight_xyz.png, flight_attitude.png   (drawn by the command that
                        finishes the flight: outcrop.flight.cli.flight_plots)
+      flown.plan, flown.kml   the track on the globe, for QGroundControl and KML viewers
+                       (outcrop fly, outcrop.flight.flown_path)
       INCOMPLETE       present until :meth:`FlightRecorder.finish` has written everything
 
 Every line is flushed as it is written, so a killed process keeps what it recorded (and

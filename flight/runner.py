@@ -7,7 +7,7 @@ any :class:`~outcrop.flight.vehicle.Clock`.  Each tick (``control_rate_hz``,
 20 Hz by default):
 
 1. read the vehicle state;
-2. if the depth sensor has a frame due, take it and fuse it into the map;
+2. take the depth frames due (a live sensor's since the last tick) and fuse them;
 3. the supervisor's verdict (``outcrop.flight.supervisor``);
 4. the set point: the navigator's (replanning as needed), or the brake point;
 5. send it; record the tick; check for the goal, a crash, the timeout.
@@ -31,7 +31,7 @@ from outcrop.flight.flight_config import ON_INTERRUPT, FlightConfig
 from outcrop.flight.flight_result import FlightResult
 from outcrop.flight.interruption import Interrupt, Interruptions, sigint_held
 from outcrop.flight.landing import LandingRoute, end_flight
-from outcrop.flight.mission import Mission
+from outcrop.flight.mission import Mission, MissionError
 from outcrop.flight.position_assist import PositionAssist
 from outcrop.flight.recording import FlightRecorder, TelemetryRow
 from outcrop.flight.strategy import Command, PlanEvent, Strategy
@@ -51,6 +51,7 @@ from outcrop.planning.box_geometry import BoxGeometry
 __all__ = ["Interrupt", "fly_mission"]
 
 Progress = Callable[[str], None]
+MAX_FRAMES_PER_TICK = 8
 _STALLED = (
     "the control loop stalled; the set point stream was cut so PX4's offboard-loss "
     "failsafe took over"
@@ -103,20 +104,12 @@ async def fly_mission(
 
 class _Run:
     def __init__(
-        self,
-        vehicle: Vehicle,
-        clock: Clock,
-        depth: DepthSource,
-        navigator: Strategy,
-        mission: Mission,
-        cfg: FlightConfig,
-        recorder: FlightRecorder | None,
-        clearance_probe: ClearanceProbe | None,
-        crash_probe: CrashProbe | None,
-        progress: Progress | None,
-        tick_hook: Callable[[float], None] | None,
+        self, vehicle: Vehicle, clock: Clock, depth: DepthSource, navigator: Strategy,
+        mission: Mission, cfg: FlightConfig, recorder: FlightRecorder | None,
+        clearance_probe: ClearanceProbe | None, crash_probe: CrashProbe | None,
+        progress: Progress | None, tick_hook: Callable[[float], None] | None,
         interrupt: Interrupt | None,
-    ) -> None:
+    ) -> None:  # fmt: skip
         self.vehicle, self.clock, self.depth, self.nav = vehicle, clock, depth, navigator
         self.mission, self.cfg, self.recorder = mission, cfg, recorder
         self.clearance_probe, self.crash_probe = clearance_probe, crash_probe
@@ -142,8 +135,8 @@ class _Run:
         r = self.result
         try:
             state = await self._take_off()
-        except LinkError as exc:
-            status = "LINK_LOST" if exc.result in LOST else "REFUSED"
+        except (LinkError, MissionError) as exc:  # a mission error: placing its waypoints
+            status = "LINK_LOST" if getattr(exc, "result", "") in LOST else "REFUSED"
             r.status, r.reason = status, str(exc)
             return r
         if state is None:
@@ -158,10 +151,8 @@ class _Run:
             self.nav.close()
         r.replans, r.fallbacks = self.nav.n_plans, self.nav.n_fallbacks
         r.abandoned_plans = self.nav.n_abandoned
-        r.failsafes = [  # since take-off, as time_s (the clock may be the machine's)
-            {**e.to_json(), "time_s": round(e.time_s - self.t_start, 3)}
-            for e in self.supervisor.events
-        ]
+        r.failsafes = [{**e.to_json(), "time_s": round(e.time_s - self.t_start, 3)}
+                       for e in self.supervisor.events]  # since take-off  # fmt: skip
         r.clearance_m, r.clearance_floor_m = self.nav.config.clearance_m, self.nav.floor_m
         self._measure_clearance()
         if r.track_W:
@@ -205,10 +196,16 @@ class _Run:
 
     async def _ready(self) -> None:
         """Wait for the vehicle's health and its home; the legs from there."""
-        v, timeout_s = self.vehicle, self.cfg.health_timeout_s
+        v, timeout_s, r = self.vehicle, self.cfg.health_timeout_s, self.result
         await v.wait_healthy(timeout_s)
-        self.home_W = np.array(await v.home_W(timeout_s), dtype=np.float64)
-        self.legs = self.result.legs_W = self.mission.legs(self.home_W)
+        self.home_W = r.home_W = np.array(await v.home_W(timeout_s), dtype=np.float64)
+        on_globe = self.mission.waypoints_geodetic is not None
+        try:  # its global part comes with the local one, if PX4 knows it (not without GPS)
+            r.home_geodetic = await v.home_geodetic(timeout_s if on_globe else 1.0)
+        except LinkError:
+            if on_globe:
+                raise
+        self.legs = r.legs_W = self.mission.legs(self.home_W, r.home_geodetic)
 
     def _interrupted(self, now: float, why: str, when: str = "") -> None:
         """The flight is INTERRUPTED by ``why`` (``when``: in the cruise): said, recorded."""
@@ -287,8 +284,7 @@ class _Run:
                 self._say(f"{now - t_start:6.1f} s  waypoint {self.leg} reached")
                 nav.set_goal(self.legs[self.leg])
                 arrival.reset()
-            unreachable = nav.unreachable(now)
-            if unreachable is not None:
+            if (unreachable := nav.unreachable(now)) is not None:
                 r.status, r.reason, r.time_s = "UNREACHABLE", unreachable, now - t_start
                 self._say(f"{now - t_start:6.1f} s  UNREACHABLE: {unreachable}")
                 self._event(now, "UNREACHABLE", unreachable)
@@ -316,24 +312,29 @@ class _Run:
             await clock.sleep_until(next_tick)
 
     def _sense(self, now: float, state: VehicleTelemetry) -> float | None:
-        """Take and fuse a frame if one is due; its wall-clock arrival time, else None."""
+        """Take and fuse the frames due (a live sensor's since the last tick, at most
+        MAX_FRAMES_PER_TICK); the wall-clock arrival of the last fused, else None."""
         self.capture_s = 0.0
-        if not self.depth.due(now):
-            return None
-        asked = time.perf_counter()
-        frame = self.depth.capture(
-            now, np.asarray(state.position_W), state.roll_rad, state.pitch_rad, state.yaw_enu_rad
-        )
-        arrival = time.perf_counter()
-        self.capture_s = arrival - asked
-        if frame is None:
-            return None
-        self.nav.fuse(frame)
-        self.fuse_s = time.perf_counter() - arrival
-        self.last_frame_s = now
-        if self.recorder is not None:
-            self.recorder.add_frame(frame)
-        return arrival
+        for e in self.depth.drain_events(now):  # a live sensor's faults and recoveries
+            self._say(f"{e.time_s - self.t_start:6.1f} s  {e.kind}: {e.cause}")
+            self._event(e.time_s, e.kind, e.cause)
+        fused = None
+        for _ in range(MAX_FRAMES_PER_TICK):  # a live sensor's since the last tick
+            if not self.depth.due(now):
+                break
+            asked = time.perf_counter()
+            frame = self.depth.capture(now, np.asarray(state.position_W), state.roll_rad,
+                                       state.pitch_rad, state.yaw_enu_rad)  # fmt: skip
+            arrival = time.perf_counter()
+            self.capture_s += arrival - asked
+            if frame is None:
+                continue
+            self.nav.fuse(frame)
+            self.fuse_s, fused = time.perf_counter() - arrival, arrival
+            self.last_frame_s = now
+            if self.recorder is not None:
+                self.recorder.add_frame(frame)
+        return fused
 
     def _decide(self, now: float, state: VehicleTelemetry, dt: float) -> tuple[Command, Verdict]:
         position = np.asarray(state.position_W, dtype=np.float64)

@@ -11,6 +11,7 @@ else of the runtime.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,7 +28,9 @@ __all__ = [
     "Clock",
     "CrashProbe",
     "DepthSource",
+    "GeodeticPoint",
     "LinkError",
+    "SensorEvent",
     "TakeoffWatch",
     "Vehicle",
     "VehicleTelemetry",
@@ -58,6 +61,33 @@ class LinkError(RuntimeError):
     def __init__(self, message: str, result: str) -> None:
         super().__init__(message)
         self.result = result
+
+
+@dataclass(frozen=True)
+class GeodeticPoint:
+    """A point on the globe, as PX4 and MAVLink give it (e.g. PX4's home).
+
+    Attributes
+    ----------
+    lat_deg, lon_deg : float
+        WGS-84 latitude in [-90, 90] and longitude in [-180, 180], degrees.
+    alt_amsl_m : float
+        Altitude above mean sea level, metres.
+    """
+
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+
+    def __post_init__(self) -> None:
+        values = (self.lat_deg, self.lon_deg, self.alt_amsl_m)
+        if not all(isinstance(v, int | float) and math.isfinite(v) for v in values) or not (
+            -90.0 <= self.lat_deg <= 90.0 and -180.0 <= self.lon_deg <= 180.0
+        ):
+            raise ValueError(
+                "expected finite latitude in [-90, 90] deg, longitude in [-180, 180] deg and "
+                f"altitude [m], got {values}"
+            )
 
 
 @dataclass(frozen=True)
@@ -155,6 +185,7 @@ class Vehicle(Protocol):
 
     async def wait_healthy(self, timeout_s: float) -> None: ...
     async def home_W(self, timeout_s: float) -> NDArray[np.float64]: ...
+    async def home_geodetic(self, timeout_s: float) -> GeodeticPoint: ...
     async def arm(self) -> None: ...
     async def takeoff(self, altitude_m: float, timeout_s: float) -> bool: ...
     async def start_offboard(self, position_W: ArrayLike, yaw_enu_rad: float) -> None: ...
@@ -191,10 +222,22 @@ class WallClock:
         await asyncio.sleep(max(0.0, time_s - time.monotonic()))
 
 
+@dataclass(frozen=True)
+class SensorEvent:
+    """Something the depth sensor did at ``time_s`` [s] (a fault, a recovery): ``kind``
+    (``SENSOR_FAULT``, ``SENSOR_BACK``, ``SENSOR_END``) and the ``cause`` in one line."""
+
+    time_s: float
+    kind: str
+    cause: str
+
+
 class DepthSource(Protocol):
-    """The on-board depth sensor, asked for a frame at the vehicle's state."""
+    """The on-board depth sensor, asked for a frame at the vehicle's state, and for what
+    happened to it since it was last asked (``drain_events``, in mission time)."""
 
     def due(self, time_s: float) -> bool: ...
+    def drain_events(self, time_s: float) -> list[SensorEvent]: ...
     def capture(
         self,
         time_s: float,

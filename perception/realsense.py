@@ -1,7 +1,8 @@
-"""Intel RealSense depth through Open3D: ``.bag`` recordings and a live camera.
+"""Intel RealSense ``.bag`` recordings through Open3D (a live camera, and a bag played as
+if live in a flight, go through pyrealsense2: :mod:`outcrop.perception.realsense_live`).
 
-The only module that uses Open3D's RealSense API (``open3d.t.io.RSBagReader`` and
-``open3d.t.io.RealSenseSensor``).  Both give colour + depth pairs with the depth *aligned
+The only module that uses Open3D's RealSense API (``open3d.t.io.RSBagReader``).  It gives
+colour + depth pairs with the depth *aligned
 to the colour camera* (Open3D always aligns), so the intrinsics are the colour stream's
 (``metadata.intrinsics``) and depth is z in ``1 / metadata.depth_scale`` metres, 0 = no
 reading.  Frames come out as :class:`~outcrop.perception.frame.DepthFrame` s.
@@ -12,10 +13,9 @@ time within ``pose_tolerance_s`` (frames without one are skipped and counted).  
 timestamp is Open3D's playback position: microseconds since the *start of the bag*, so
 the groundtruth timestamps must be seconds since the start of the recording too.  Without
 a groundtruth file every frame gets the identity pose (camera frame = world frame) — fine
-for looking at single frames, wrong for mapping a moving camera.  The live camera gets
-its pose from the caller (:meth:`RealSenseCamera.read`), identity when none is given.
+for looking at single frames, wrong for mapping a moving camera.
 
-Failures (no file, not a bag, a bag Open3D cannot play, no camera plugged in) raise
+Failures (no file, not a bag, a bag Open3D cannot play) raise
 :class:`RealSenseError` with a one-line message; Open3D's own warnings are silenced.
 """
 
@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from pathlib import Path
-from types import TracebackType
 
 import numpy as np
 import open3d as o3d
@@ -33,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from outcrop.perception.frame import DepthFrame, Intrinsics
 from outcrop.perception.poses import PoseTable, read_groundtruth
 
-__all__ = ["RSBagSource", "RealSenseCamera", "RealSenseError", "depth_frame_from_rgbd"]
+__all__ = ["RSBagSource", "RealSenseError", "depth_frame_from_rgbd"]
 
 _ROSBAG_MAGIC = b"#ROSBAG V2.0"
 
@@ -198,70 +197,3 @@ class RSBagSource:
             raise RealSenseError(f"{self.bag_path}: {_one_line(exc)}") from None
         finally:
             reader.close()
-
-
-class RealSenseCamera:
-    """A live RealSense camera streaming through Open3D (a context manager).
-
-    Parameters
-    ----------
-    index : position of the camera among the connected ones (0 = first)
-    config : optional ``open3d.t.io.RealSenseSensorConfig`` (resolution, frame rate,
-        serial number); Open3D's defaults when None.
-
-    Raises
-    ------
-    RealSenseError
-        No RealSense camera connected, ``index`` out of range, or the camera refuses the
-        configuration.
-    """
-
-    def __init__(
-        self, index: int = 0, config: o3d.t.io.RealSenseSensorConfig | None = None
-    ) -> None:
-        devices = o3d.t.io.RealSenseSensor.enumerate_devices()
-        if not devices:
-            raise RealSenseError("no RealSense camera connected")
-        if not 0 <= index < len(devices):
-            raise RealSenseError(f"camera index {index} out of range: {len(devices)} connected")
-        self._sensor = o3d.t.io.RealSenseSensor()
-        cfg = config if config is not None else o3d.t.io.RealSenseSensorConfig()
-        try:
-            with _quiet():
-                self._sensor.init_sensor(cfg, index)
-                self._sensor.start_capture(False)
-        except RuntimeError as exc:
-            raise RealSenseError(f"RealSense camera {index}: {_one_line(exc)}") from None
-        self._metadata = self._sensor.get_metadata()
-        self._capturing = True
-
-    def read(self, cam2world: ArrayLike | None = None) -> DepthFrame:
-        """Wait for the next frame; ``cam2world`` (4, 4) is its pose (identity when None).
-
-        The timestamp is the camera's, in seconds (``get_timestamp()`` µs × 1e-6)."""
-        if not self._capturing:
-            raise RealSenseError("RealSense camera is closed")
-        try:
-            rgbd = self._sensor.capture_frame(True, True)
-        except RuntimeError as exc:
-            raise RealSenseError(f"RealSense capture failed: {_one_line(exc)}") from None
-        t_s = self._sensor.get_timestamp() * 1e-6
-        name = str(self._metadata.device_name) or "realsense"
-        return depth_frame_from_rgbd(rgbd, self._metadata, t_s, cam2world, name)
-
-    def close(self) -> None:
-        """Stop streaming (idempotent)."""
-        if self._capturing:
-            self._capturing = False
-            self._sensor.stop_capture()
-
-    def __enter__(self) -> RealSenseCamera:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()

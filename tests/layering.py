@@ -65,7 +65,8 @@ ADAPTERS = {
     ),
     "ompl": ("outcrop.planning.ompl_planner",),
     "mavsdk": ("outcrop.flight.link", "outcrop.flight.mavsdk_session"),
-    "pyrealsense2": (),
+    "pyrealsense2": ("outcrop.perception.realsense_live",),
+    "pymap3d": ("outcrop.flight.geodetic",),
 }
 """Third-party library -> the only modules that may import it."""
 

@@ -31,6 +31,14 @@ def _scene(**edits: object) -> str:
     return json.dumps({**SMALL, **edits})
 
 
+def _plan(*items: dict) -> str:
+    """A QGroundControl plan: a waypoint 5 m north of the simulator's home, then ``items``."""
+    waypoint = {"type": "SimpleItem", "command": 16, "frame": 3, "autoContinue": True,
+                "params": [0, 0, 0, None, -25.344355, 131.0369, 2]}  # fmt: skip
+    return json.dumps({"fileType": "Plan", "version": 1,
+                       "mission": {"version": 2, "items": [waypoint, *items]}})  # fmt: skip
+
+
 # (name, files to make {name: text}, argv, exit code, text the one line must hold)
 ROWS: list[tuple[str, dict[str, str], list[str], int, str]] = [
     # sizes nobody bounded
@@ -78,12 +86,45 @@ ROWS: list[tuple[str, dict[str, str], list[str], int, str]] = [
      "--lockstep goes with --sim"),
     ("connect --gust", {}, ["fly", "--connect", "udpin://127.0.0.1:14540", "--synthetic-depth",
                             "{scene}", "--gust-m-s2", "1"], 1, "--gust-m-s2 goes with --sim"),
+    ("depth --lockstep", {}, ["fly", "--lockstep", "--depth", "evo64px:/dev/ttyACM0"], 1,
+     "--depth does not apply to --lockstep"),
+    ("depth --time-scale", {}, ["fly", "--sim", "{scene}", "--depth", "evo64px:/dev/ttyACM0",
+                                "--time-scale", "3"], 1, "--depth needs real time"),
+    ("depth and synthetic", {}, ["fly", "--connect", "udpin://127.0.0.1:14540", "--depth",
+                                 "evo64px:/dev/ttyACM0", "--synthetic-depth", "{scene}"], 1,
+     "--depth and --synthetic-depth exclude each other"),
+    ("connect depth no area", {}, ["fly", "--connect", "udpin://127.0.0.1:14540", "--depth",
+                                   "evo64px:/dev/ttyACM0"], 1, "--connect --depth needs --area"),
+    ("area alone", {}, ["fly", "--sim", "{scene}", "--area", "{scene}"], 1,
+     "--area goes with --connect --depth"),
+    ("depth unknown", {}, ["fly", "--sim", "{scene}", "--depth", "kinect"], 1,
+     "--depth 'kinect': expected realsense[:SERIAL], bag:FILE"),
+    ("depth bag missing", {}, ["fly", "--sim", "{scene}", "--depth", "bag:{tmp}/no.bag"], 1,
+     "no such file"),
+    ("depth vs sensor", {}, ["fly", "--sim", "{scene}", "--depth", "evo60m:/dev/ttyUSB0",
+                             "--sensor", "realsense-d435"], 1,
+     "--sensor realsense-d435 contradicts --depth evo60m:/dev/ttyUSB0"),
+    ("depth port missing", {}, ["fly", "--sim", "{scene}", "--depth",
+                                "evo64px:/dev/outcrop-none", "--out", "{tmp}/f"], 1,
+     "--depth evo64px:/dev/outcrop-none: cannot open serial port"),
     ("lockstep --time-scale", {}, ["fly", "--lockstep", "--sim", "{scene}", "--time-scale",
                                    "2"], 1, "--time-scale does not apply to --lockstep"),
     ("mission sidestep block", {"m.json": json.dumps({"waypoints": [[5, 0, 2]],
                                                       "sidestep": {"step_m": 2}})},
      ["fly", "--lockstep", "--sim", "{scene}", "--mission", "{tmp}/m.json"], 1,
      "sidestep: applies to the sidestep strategy only"),
+    ("plan DO_JUMP", {"m.plan": _plan({"type": "SimpleItem", "command": 177, "frame": 2,
+                                        "autoContinue": True, "params": [1, 2, 0, 0, 0, 0, 0]})},
+     ["fly", "--lockstep", "--sim", "{scene}", "--mission", "{tmp}/m.plan", "--out", "{tmp}/f"],
+     1, "{tmp}/m.plan: item 2 (MAV_CMD_DO_JUMP (177)) cannot be flown by outcrop fly"),
+    ("plan survey", {"m.plan": _plan({"type": "ComplexItem", "complexItemType": "survey"})},
+     ["fly", "--lockstep", "--sim", "{scene}", "--mission", "{tmp}/m.plan", "--out", "{tmp}/f"],
+     1, "item 2: a complex item (survey) cannot be flown"),
+    ("plan terrain frame", {"m.plan": _plan({"type": "SimpleItem", "command": 16, "frame": 10,
+                                             "autoContinue": True,
+                                             "params": [0, 0, 0, None, -25.3443, 131.0369, 2]})},
+     ["fly", "--lockstep", "--sim", "{scene}", "--mission", "{tmp}/m.plan", "--out", "{tmp}/f"],
+     1, "frame MAV_FRAME_GLOBAL_TERRAIN_ALT (10) cannot be flown"),
     ("replay --clearance-m alone", {}, ["replay", "{tmp}", "--out", "{tmp}/r",
                                         "--clearance-m", "0.3"], 2,
      "--clearance-m goes with --goal"),

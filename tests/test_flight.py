@@ -85,6 +85,9 @@ class StallingDepth:
     def due(self, time_s: float) -> bool:
         return self.sensor.due(time_s)
 
+    def drain_events(self, time_s: float) -> list:
+        return []
+
     def capture(
         self, time_s: float, position_W: np.ndarray, roll: float, pitch: float, yaw: float
     ) -> DepthFrame | None:

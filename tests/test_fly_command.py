@@ -88,7 +88,9 @@ def test_fly_sim_over_mavsdk_records_a_replayable_flight(tmp_path: Path, hop_sce
         "abandoned_plans",
         "tick_ms",
         "tick_period_ms",
+        "depth",
     }
+    assert summary["depth"] is None  # a rendered sensor: no live sensor's counts
     assert summary["min_clearance_m"] >= 0.4 and summary["replans"] >= 1
     assert summary["clearance_m"] == 0.5 and summary["clearance_floor_m"] == 0.2
     assert summary["goal_error_m"] < 0.5 and summary["time_s"] > 0
@@ -284,7 +286,7 @@ def test_a_url_nobody_answers_is_link_lost_in_one_line(tmp_path: Path, hop_scene
         (["--goal", "1,2"], "--goal expects X,Y,Z"),
         (["--sim", "nope.json"], "nope.json"),
         (["--synthetic-depth", "x.json"], "--synthetic-depth goes with --connect"),
-        (["--connect", "udpin://127.0.0.1:1"], "--connect needs --synthetic-depth"),
+        (["--connect", "udpin://127.0.0.1:1"], "--connect needs a depth sensor: --depth"),
         (
             ["--mission", "datasets/missions/thesis_sidestep.json", "--cruise-m-s", "3"],
             "--cruise-m-s goes with --goal",

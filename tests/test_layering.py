@@ -121,7 +121,8 @@ def test_a_clean_synthetic_tree_passes(tmp_path: Path) -> None:
             "flight/sim/lockstep.py",
             "from outcrop.flight.runner import fly_mission\n",
             r"flight/sim/lockstep.py:1: .* the simulator may import only "
-            r"outcrop.flight.vehicle, outcrop.flight.ned, outcrop.flight.depth_sensor of the runtime",
+            r"outcrop.flight.vehicle, outcrop.flight.ned, outcrop.flight.depth_sensor of the "
+            r"runtime",
         ),
         (
             "flight/vehicle.py",

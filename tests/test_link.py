@@ -7,6 +7,7 @@ import math
 import time
 from collections.abc import AsyncIterator, Awaitable
 from contextlib import asynccontextmanager
+from dataclasses import astuple
 from typing import TypeVar
 
 import numpy as np
@@ -14,6 +15,8 @@ import pytest
 from loopback import free_udp_port, poll, wait_within
 from sim_gcs import CALM
 
+from outcrop.flight.geodetic import lat_lon_alt2enu
+from outcrop.flight.sim.lockstep import LockstepVehicle
 from outcrop.flight.sim.state import Px4Mode, SimVehicleConfig, SimVehicleStatus
 from outcrop.flight.sim.vehicle import SimVehicle
 
@@ -60,6 +63,26 @@ def test_home_is_read_from_px4_not_taken_from_where_the_vehicle_is() -> None:
 
     async def _away(link: VehicleLink) -> bool:
         return float(np.linalg.norm((await link.telemetry()).position_W[:2] - [5.0, -3.0])) > 4.0
+
+    asyncio.run(fly())
+
+
+def test_home_on_the_globe_is_px4s_home_position_as_lock_step_gives_it() -> None:
+    async def fly() -> None:
+        async with sim_and_link(spawn_xy_m=(5.0, -3.0)) as (sim, link):
+            home = await within(link.home_geodetic(10.0))
+            offline = SimVehicle(SimVehicleConfig(gcs_port=0, link_enabled=False,
+                                                  spawn_xy_m=(5.0, -3.0)))  # fmt: skip
+            same = await LockstepVehicle(offline).home_geodetic(1.0)
+            # MAVSDK's altitude is a float32: 6e-5 m steps at 863 m
+            np.testing.assert_allclose(astuple(home), astuple(same), atol=1e-4, rtol=0)
+            assert home.lat_deg == pytest.approx(same.lat_deg, abs=1e-9)
+            assert home.lon_deg == pytest.approx(same.lon_deg, abs=1e-9)
+            c = sim.config
+            origin = [[c.home_lat_deg, c.home_lon_deg, c.home_alt_amsl_m]]
+            # PX4's local origin, seen from home: back where home is from it (to 1e-7 deg)
+            np.testing.assert_allclose(lat_lon_alt2enu(origin, home), [[-5.0, 3.0, 0.0]],
+                                       atol=0.01)  # fmt: skip
 
     asyncio.run(fly())
 

@@ -1,8 +1,7 @@
 """outcrop.perception.realsense: what can be tested without a camera or a recorded .bag.
 
 A real ``.bag`` is recorded from librealsense's software device (pyrealsense2, ``dev``
-extra; the tests using it skip without it) to test RSBagSource end to end.  Untested:
-everything of RealSenseCamera after device discovery (needs a camera).
+extra; the tests using it skip without it) to test RSBagSource end to end.
 """
 
 from __future__ import annotations
@@ -15,8 +14,17 @@ import pytest
 
 o3d = pytest.importorskip("open3d")
 
+from software_bag import (  # noqa: E402
+    BAG_FPS,
+    BAG_FRAMES,
+    BAG_H,
+    BAG_W,
+    COLOUR_K,
+    bag_depth_mm,
+    write_software_bag,
+)
+
 from outcrop.perception.realsense import (  # noqa: E402
-    RealSenseCamera,
     RealSenseError,
     RSBagSource,
     depth_frame_from_rgbd,
@@ -106,95 +114,7 @@ def test_bag_without_groundtruth_uses_identity(tmp_path: Path) -> None:
         RSBagSource(bag, tmp_path / "missing.txt")
 
 
-def test_no_camera_is_a_one_line_error() -> None:
-    if o3d.t.io.RealSenseSensor.enumerate_devices():
-        pytest.skip("a RealSense camera is connected")
-    with pytest.raises(RealSenseError, match=r"^no RealSense camera connected$"):
-        RealSenseCamera()
-
-
-# --- A real .bag, recorded from librealsense's software device (no camera needed) ---------
-#
-# pyrealsense2 >= 2.58 records ROS2 ``.db3`` only ("Output file must have .db3 extension"),
-# which Open3D's RSBagReader (librealsense 2.5x inside) cannot play: the ``dev`` extra pins
-# pyrealsense2 < 2.58.  The recorder never writes the first frame it is given (seen with
-# 2.57.7), so a lead-in frame is injected first.  RSBagReader needs a colour stream as well
-# as depth (it aligns depth to colour and reads the intrinsics from colour), with the
-# same frame rate.
-
-BAG_W, BAG_H, BAG_FPS, BAG_FRAMES = 64, 48, 10, 5
-DEPTH_K = (60.0, 61.0, 31.5, 23.5)  # fx, fy, cx, cy of the depth stream
-COLOUR_K = (70.0, 71.0, 32.0, 24.0)  # ... of the colour stream: the ones RSBagReader reports
-
-
-def bag_depth_mm(k: int) -> int:
-    """Frame k of the bag sees a fronto-parallel plane at 2 m + k mm (a camera backing away)."""
-    return 2000 + k
-
-
-def write_software_bag(path: Path) -> None:
-    """Record BAG_FRAMES depth (z16, 1 mm units) + colour (rgb8) frames through a virtual
-    RealSense (``rs.software_device``) into a ROS1 ``.bag``; skips when it cannot."""
-    import time
-
-    try:
-        import pyrealsense2 as rs
-    except ImportError as exc:
-        pytest.skip(f"pyrealsense2 (dev extra) is not importable: {exc}")
-
-    def stream(kind: Any, uid: int, fmt: Any, bpp: int, k: tuple[float, ...]) -> Any:
-        intr = rs.intrinsics()
-        intr.width, intr.height = BAG_W, BAG_H
-        intr.fx, intr.fy, intr.ppx, intr.ppy = k
-        intr.model, intr.coeffs = rs.distortion.none, [0.0] * 5
-        vs = rs.video_stream()
-        vs.type, vs.index, vs.uid, vs.fmt, vs.bpp = kind, 0, uid, fmt, bpp
-        vs.width, vs.height, vs.fps, vs.intrinsics = BAG_W, BAG_H, BAG_FPS, intr
-        return vs
-
-    dev = rs.software_device()
-    dev.register_info(rs.camera_info.name, "outcrop software camera")
-    dev.register_info(rs.camera_info.serial_number, "0123456789")
-    depth_sensor, colour_sensor = dev.add_sensor("Depth"), dev.add_sensor("Color")
-    depth_profile = depth_sensor.add_video_stream(
-        stream(rs.stream.depth, 0, rs.format.z16, 2, DEPTH_K)
-    )
-    colour_profile = colour_sensor.add_video_stream(
-        stream(rs.stream.color, 1, rs.format.rgb8, 3, COLOUR_K)
-    )
-    depth_sensor.add_read_only_option(rs.option.depth_units, 0.001)
-    identity = rs.extrinsics()
-    identity.rotation, identity.translation = [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0], [0.0] * 3
-    depth_profile.register_extrinsics_to(colour_profile, identity)
-    dev.create_matcher(rs.matchers.dlr_c)
-    try:
-        recorder = rs.recorder(str(path), dev)
-    except RuntimeError as exc:
-        pytest.skip(f"pyrealsense2 {rs.__version__} cannot record a ROS1 .bag: {exc}")
-    depth_sensor.open(depth_profile)
-    colour_sensor.open(colour_profile)
-    depth_sensor.start(lambda f: None)
-    colour_sensor.start(lambda f: None)
-    colour = np.full((BAG_H, BAG_W, 3), 128, np.uint8)
-    start = time.monotonic()
-    for k in range(-1, BAG_FRAMES):  # k = -1: the lead-in frame, not recorded
-        t_s = (k + 1) / BAG_FPS
-        time.sleep(max(0.0, start + t_s - time.monotonic()))  # the bag's clock is arrival
-        for sensor, profile, pixels, bpp in (
-            (depth_sensor, depth_profile, np.full((BAG_H, BAG_W), bag_depth_mm(k), np.uint16), 2),
-            (colour_sensor, colour_profile, colour, 3),
-        ):
-            f = rs.software_video_frame()
-            f.pixels, f.bpp, f.stride = pixels, bpp, BAG_W * bpp
-            f.timestamp, f.domain = t_s * 1e3, rs.timestamp_domain.hardware_clock
-            f.frame_number, f.profile = k + 2, profile.as_video_stream_profile()
-            if bpp == 2:
-                f.depth_units = 0.001
-            sensor.on_video_frame(f)
-    for sensor in (depth_sensor, colour_sensor):
-        sensor.stop()
-        sensor.close()
-    del recorder  # closes and finalises the bag
+# --- A real .bag, recorded from librealsense's software device (tests/software_bag.py) -----
 
 
 @pytest.fixture(scope="module")

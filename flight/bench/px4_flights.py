@@ -66,9 +66,12 @@ def fly_px4_bench_scene(family: str, seed: int, sensor: str, build_dir: Path) ->
     return flight_figures(family, seed, sensor, scene, navigator, result, contact, wall_s)
 
 
-def side_by_side(embedded: list[dict], px4: list[dict]) -> str:
-    """Per sensor and family, the embedded simulator against PX4 SITL: reached, clearance
-    p5 / min, time to goal (median), loop latency p95."""
+def side_by_side(
+    embedded: list[dict], px4: list[dict], names: tuple[str, str] = ("sim", "px4")
+) -> str:
+    """Per sensor and family, the embedded simulator against PX4 SITL (or any two sets of
+    the same flights, ``names`` in the third column): reached, clearance p5 / min, time to
+    goal (median), loop latency p95."""
     head = (
         f"{'sensor':22s} {'family':12s} {'':3s} {'reached':>8s} {'clr p5':>7s} {'clr min':>7s} "
         f"{'time med':>8s} {'lat p95':>7s}"
@@ -76,7 +79,7 @@ def side_by_side(embedded: list[dict], px4: list[dict]) -> str:
     lines = [head]
     keys = dict.fromkeys((r["sensor"], r["family"]) for r in px4)
     for sensor, family in keys:
-        for name, runs in (("sim", embedded), ("px4", px4)):
+        for name, runs in zip(names, (embedded, px4), strict=True):
             group = [r for r in runs if r["sensor"] == sensor and r["family"] == family]
             if group:
                 lines.append(_side_row(sensor, family, name, group))

@@ -10,11 +10,14 @@
 - ``--connect URL``: a real PX4 (SITL or aircraft) through MAVSDK; ``--synthetic-depth
   SCENE`` renders depth from the scene at the pose the vehicle reports (PX4 SITL simulates
   no depth camera), and the scene's bounds are the geofence.
+- ``--mission FILE``: a mission file (waypoints in world ENU or on the globe:
+  ``outcrop.flight.mission``) or a QGroundControl ``.plan`` (``outcrop.flight.qgc_plan``).
 
 The vehicle knows nothing in advance but what its own sensor sees.  Every flight writes a
 recording (``--out``, default ``out/flight-<UTC time>``): depth frames and poses
-(TUM), ``telemetry.csv``, ``plans.jsonl``, ``events.jsonl``, ``map.bt``, ``flight.json``
-and the pictures.  Exit 0 only for REACHED; otherwise one line naming the reason.
+(TUM), ``telemetry.csv``, ``plans.jsonl``, ``events.jsonl``, ``map.bt``, ``flight.json``,
+the pictures, and the path flown on the globe (``flown.plan`` for QGroundControl,
+``flown.kml``).  Exit 0 only for REACHED; otherwise one line naming the reason.
 """
 
 from __future__ import annotations
@@ -25,7 +28,6 @@ import datetime
 import math
 import re
 import signal
-import socket
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,15 +37,20 @@ import numpy as np
 
 from outcrop import strict_json
 from outcrop.flight.cli.flight_plots import plot_recording
+from outcrop.flight.cli.fly_depth import check_depth_options, live_depth, scene_option
 from outcrop.flight.cli.options import parse_point, write_json
+from outcrop.flight.depth_devices import DepthDeviceError
 from outcrop.flight.depth_sensor import DepthSensorConfig, SceneDepthSensor
 from outcrop.flight.flight_config import FlightConfig
 from outcrop.flight.flight_result import FlightResult
+from outcrop.flight.flown_path import write_flown_path
 from outcrop.flight.link_flight import fly_over_link
+from outcrop.flight.live_depth import LiveDepth
 from outcrop.flight.mavsdk_session import quiet_mavsdk_log
-from outcrop.flight.mission import Mission, MissionError, load_mission
+from outcrop.flight.mission import Mission, MissionError
 from outcrop.flight.navigator import Navigator
 from outcrop.flight.navigator_config import NavigatorConfig
+from outcrop.flight.qgc_plan import read_mission
 from outcrop.flight.recording import FlightRecorder
 from outcrop.flight.runner import print_progress
 from outcrop.flight.strategy import Strategy
@@ -62,7 +69,7 @@ BUNDLED_SCENE = Path(__file__).resolve().parents[2] / "datasets" / "scenes" / "o
 class _Setup:
     scene: Scene
     mission: Mission
-    sensor: SceneDepthSensor
+    sensor: SceneDepthSensor | LiveDepth
     navigator: Strategy
     out_dir: Path
     config: FlightConfig
@@ -76,16 +83,27 @@ def run_fly(args: argparse.Namespace) -> int:
         print(f"outcrop fly: {exc}", file=sys.stderr)
         return 1
     quiet_mavsdk_log()
+    live = setup.sensor if isinstance(setup.sensor, LiveDepth) else None
+    try:
+        if live is not None:
+            live.open()  # before take-off: a sensor that does not answer flies nowhere
+    except DepthDeviceError as exc:
+        print(f"outcrop fly: --depth {args.depth}: {exc}", file=sys.stderr)
+        return 1
     recorder = FlightRecorder(setup.out_dir, setup.sensor.model, setup.sensor.cam2body)
     interrupt = _Interrupted(recorder)  # until the recording is closed
     try:
         result = asyncio.run(_fly(args, setup, recorder, interrupt))
+        result.depth = None if live is None else live.counts()
     except BaseException as exc:  # stopped at once, or a bug: what is known is kept
         hard = isinstance(exc, KeyboardInterrupt)
         why = "stopped at once" if hard else " ".join(f"{type(exc).__name__}: {exc}".split())
         stopped = {"status": "INTERRUPTED" if hard else "ERROR", "reason": why}
         recorder.abort(stopped, getattr(setup.navigator, "occupancy", None))
         raise
+    finally:
+        if live is not None:
+            live.close()
     result.recording = str(setup.out_dir)
     summary = result.to_json()
     boxes = setup.navigator.extractor.boxes() if hasattr(setup.navigator, "extractor") else None
@@ -100,7 +118,12 @@ def run_fly(args: argparse.Namespace) -> int:
     legs = result.legs_W if len(result.legs_W) else setup.mission.waypoints_W
     wanted = result.clearance_m if result.clearance_m is not None else math.inf
     below = np.asarray(result.track_true_clearance_m) < wanted - 0.01
-    draw = lambda root: plot_recording(root, lo, hi, legs, below)  # noqa: E731
+
+    def draw(root: Path) -> None:  # the pictures, and the path flown on the globe
+        plot_recording(root, lo, hi, legs, below)
+        track, cruise = result.track_W, setup.mission.cruise_speed_m_s
+        write_flown_path(root, track, result.home_W, result.home_geodetic, cruise)
+
     recorder.finish(summary, occupancy, draw=draw)
     interrupt.close()
     if args.json:
@@ -115,7 +138,7 @@ def run_fly(args: argparse.Namespace) -> int:
 
 def _prepare(args: argparse.Namespace) -> _Setup:
     _check_mode(args)
-    scene_path = args.synthetic_depth if args.connect else (args.sim or BUNDLED_SCENE)
+    scene_path = scene_option(args) or BUNDLED_SCENE
     scene = load_scene(scene_path)
     if not args.connect:
         _check_take_off(scene)
@@ -124,7 +147,7 @@ def _prepare(args: argparse.Namespace) -> _Setup:
             raise MissionError(
                 "--cruise-m-s goes with --goal; a mission file sets cruise_speed_m_s"
             )
-        mission = load_mission(args.mission)
+        mission = read_mission(args.mission)
     else:
         try:
             goal = np.array(parse_point(args.goal, "--goal")) if args.goal else scene.goal_W
@@ -139,7 +162,11 @@ def _prepare(args: argparse.Namespace) -> _Setup:
         cam2body = load_mount(args.mount) if args.mount else FORWARD_CAM2BODY
     except MountError as exc:
         raise MissionError(str(exc)) from None
-    sensor = SceneDepthSensor(scene, DepthSensorConfig(model=model, seed=args.seed), cam2body)
+    sensor: SceneDepthSensor | LiveDepth = (
+        live_depth(args, cam2body)
+        if args.depth
+        else SceneDepthSensor(scene, DepthSensorConfig(model=model, seed=args.seed), cam2body)
+    )
     clearance, floor = _clearances(args, mission)
     navigator = _navigator(scene, mission, sensor, clearance, floor)
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H-%M-%S")
@@ -168,12 +195,8 @@ def _check_mode(args: argparse.Namespace) -> None:
         raise MissionError(
             "--synthetic-depth goes with --connect (with --sim the scene is the sim's)"
         )
+    check_depth_options(args)
     if args.connect is not None:
-        if args.synthetic_depth is None:
-            raise MissionError(
-                "--connect needs --synthetic-depth SCENE: no live depth sensor is "
-                "wired into outcrop fly yet"
-            )
         _check_link_url(args.connect)
         for attr, option in _NOT_WITH_CONNECT:
             if getattr(args, attr) not in (None, False):
@@ -258,7 +281,8 @@ def _clearances(args: argparse.Namespace, mission: Mission) -> tuple[float, floa
 
 
 def _navigator(
-    scene: Scene, mission: Mission, sensor: SceneDepthSensor, clearance_m: float, floor_m: float
+    scene: Scene, mission: Mission, sensor: SceneDepthSensor | LiveDepth, clearance_m: float,
+    floor_m: float,
 ) -> Strategy:
     config = NavigatorConfig(
         cruise_speed_m_s=mission.cruise_speed_m_s,
@@ -328,7 +352,13 @@ async def _fly(
 ) -> FlightResult:
     from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
     from outcrop.flight.sim.dynamics import DynamicsConfig
-    from outcrop.flight.sim.lockstep import scene_clearance, sim_config_for, sim_crash_probe
+    from outcrop.flight.sim.lockstep import (
+        SimClock,
+        free_udp_port,
+        scene_clearance,
+        sim_config_for,
+        sim_crash_probe,
+    )
     from outcrop.flight.sim.vehicle import SimVehicle
 
     scene = s.scene
@@ -337,7 +367,8 @@ async def _fly(
     async def over_link(url: str, clock: Clock, sim: SimVehicle | None) -> FlightResult:
         return await fly_over_link(
             url, args.connect_timeout_s, clock, s.sensor, s.navigator, s.mission, s.config,
-            recorder=recorder, clearance_probe=scene_clearance(scene),
+            recorder=recorder, clearance_probe=scene_clearance(scene) if scene.obstacles else None,
+            pose_history=s.sensor.history if isinstance(s.sensor, LiveDepth) else None,
             crash_probe=None if sim is None else sim_crash_probe(sim), interrupt=interrupt,
         )  # fmt: skip
 
@@ -356,29 +387,8 @@ async def _fly(
         return result
     if args.connect:
         return await over_link(args.connect, WallClock(), None)
-    config = sim_config_for(scene, True, _free_udp_port(), dynamics=dynamics)
+    config = sim_config_for(scene, True, free_udp_port(), dynamics=dynamics)
     with SimVehicle(config, signed_distance=scene.geometry.signed_distance) as sim:
         sim.start(args.time_scale)
         url = f"udpin://127.0.0.1:{config.gcs_port}"
-        return await over_link(url, _SimClock(sim, args.time_scale), sim)
-
-
-class _SimClock:
-    """The in-process simulator's time, waited on in wall-clock time (``time_scale``)."""
-
-    simulated = False  # it runs on while the loop works
-
-    def __init__(self, sim: Any, time_scale: float) -> None:
-        self.sim, self.time_scale = sim, time_scale
-
-    def now(self) -> float:
-        return float(self.sim.time_s)
-
-    async def sleep_until(self, time_s: float) -> None:
-        await asyncio.sleep(max(0.0, (time_s - self.sim.time_s) / self.time_scale))
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
+        return await over_link(url, SimClock(sim, args.time_scale), sim)

@@ -49,6 +49,20 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="with --connect: render depth "
         "from this scene at the reported pose; its bounds are the geofence",
     )
+    fly.add_argument(
+        "--depth",
+        metavar="SOURCE",
+        help="a live depth sensor instead of the rendered one: realsense[:SERIAL], "
+        "bag:FILE.bag (a RealSense recording played as if live), evo64px:PORT, evo60m:PORT "
+        "(with --connect and --area, or with --sim over MAVSDK)",
+    )
+    fly.add_argument(
+        "--area",
+        metavar="SCENE",
+        help="with --connect --depth: the flight area, a scene file whose bounds are the "
+        "geofence and whose goal is the default; obstacles in it only measure the flown "
+        "clearance (a simulated world's)",
+    )
     what = fly.add_mutually_exclusive_group()
     what.add_argument(
         "--goal", metavar="X,Y,Z", help="fly here [m, world ENU] (default: the scene's goal)"
@@ -56,7 +70,8 @@ def add_fly_parser(subparsers: Any) -> argparse.ArgumentParser:
     what.add_argument(
         "--mission",
         metavar="FILE",
-        help="mission file (waypoints, return home, strategy; see flight/mission.py)",
+        help="mission file (waypoints in world ENU or latitude/longitude, return home, "
+        "strategy; see flight/mission.py) or a QGroundControl .plan (flight/qgc_plan.py)",
     )
     fly.add_argument(
         "--sensor",

@@ -1,11 +1,14 @@
 """The ``outcrop`` command line: one entry point with subcommands.
 
-    outcrop fly [--sim SCENE | --connect URL --synthetic-depth SCENE] [--goal X,Y,Z | --mission F]
+    outcrop fly [--sim SCENE | --connect URL (--synthetic-depth SCENE | --depth SRC --area SCENE)]
+                [--goal X,Y,Z | --mission F]
     outcrop sim SCENE [--port N]
     outcrop plan SCENE --json OUT [--planner …] [--clearance-m M] [--plot PNG]
     outcrop replay DATASET --out DIR [--goal X,Y,Z]
     outcrop bench planners|mapping|flight [--seeds N] [--out DIR]
     outcrop bench response [--px4 BUILD_DIR] [--traces DIR]
+    outcrop bench timesync [--out DIR]
+    outcrop bench serial [--seeds N] [--families F …] [--out DIR]
 
 Failures exit ≠ 0 with one line on stderr naming the reason, never a traceback for a
 user's mistake.
@@ -31,6 +34,8 @@ _BENCH_OUTPUTS = {
     "planners": ("planners.json",),
     "flight": ("flight.json", "flight_px4.json"),
     "mapping": ("mapping.json",),
+    "timesync": ("timesync.json",),
+    "serial": ("serial.json",),
 }
 
 
@@ -183,6 +188,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="also fly every flight on PX4 SITL (a fresh SIH quadrotor each, real time) from "
         "this build folder (holding bin/px4 and etc/); the two side by side",
     )
+    bs = bench_sub.add_parser(
+        "serial",
+        help="the Evo 64px rendered, or read over a pseudo-terminal from its emulator",
+        description="Fly the simulated vehicle over MAVSDK in real time through the same "
+        "scenes twice with the Evo 64px: its frames rendered at the reported pose, and "
+        "through the live path (the emulator on a pseudo-terminal, the real reader, frames "
+        "placed by time); the two side by side and serial.json.",
+    )
+    bs.add_argument("--seeds", type=_SEEDS, default=2, help="scenes per family (default 2)")
+    bs.add_argument("--out", default="out/bench", metavar="DIR", help="output folder")
+    add_force(bs)
+    bs.add_argument(
+        "--families", nargs="+", metavar="F",
+        help="only these families (default forest, window, u-trap, outcrop)",
+    )  # fmt: skip
     br = bench_sub.add_parser(
         "response",
         help="the embedded simulator's answer to set points against PX4 SITL's",
@@ -206,6 +226,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", default="out/bench/px4_response", metavar="DIR", help="where --px4 writes"
     )
     add_force(br)
+    bt = bench_sub.add_parser(
+        "timesync",
+        help="the map of a wall seen during a 60°/s yaw sweep, frames placed by time or not",
+        description="A RealSense frame reaches the host 30-100 ms after it was taken; during a "
+        "yaw sweep at 60°/s the wall it sees is fused at the pose of its arrival, of the "
+        "telemetry sample nearest its capture, or interpolated at its capture (what outcrop "
+        "fly does): the wall's thickness in the map for each; timesync.json.",
+    )
+    bt.add_argument("--out", default="out/bench", metavar="DIR", help="output folder")
+    add_force(bt)
     bm = bench_sub.add_parser(
         "mapping",
         help="OctoMap fusion speed and accuracy per sensor model",
@@ -257,6 +287,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 Path(args.px4) if args.px4 else None,
                 Path(args.traces) if args.traces else None,
             )
+        if args.bench == "serial":
+            from outcrop.flight.bench.serial_flights import run_serial_bench
+
+            return run_serial_bench(args.seeds, Path(args.out), args.families)
+        if args.bench == "timesync":
+            from outcrop.flight.bench.time_sync import run_time_sync_bench
+
+            return run_time_sync_bench(Path(args.out))
         if args.bench == "mapping":
             from outcrop.flight.bench.mapping import run_mapping_bench
 

@@ -7,6 +7,11 @@ connects with ``udpin://0.0.0.0:PORT`` exactly as to PX4 SITL (default port 1454
 Prints one line on start, one per flight-mode change and per failsafe; a crash ends the
 run (exit 2), Ctrl-C or ``--duration-s`` stops it cleanly (exit 0), and a bad scene file
 exits 1 with one line on stderr.
+
+``--evo64px-pty`` / ``--evo60m-pty`` add TeraRanger emulators on pseudo-terminals that see
+the scene from the vehicle's true pose, with faults on a schedule
+(:mod:`outcrop.flight.cli.sim_sensors`); each prints ``Evo 64px emulator on /dev/pts/N``
+for ``outcrop fly --connect … --depth evo64px:/dev/pts/N``.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 from outcrop.flight.cli.options import number_in
+from outcrop.flight.cli.sim_sensors import SimSensors, add_sensor_options, sensors_requested
 
 if TYPE_CHECKING:  # the simulator (pymavlink) is imported only when ``sim`` runs
     from outcrop.flight.sim.state import CrashRecord, Px4Mode
@@ -64,7 +70,7 @@ def add_sim_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--seed",
         type=number_in(0, 2**31 - 2, integer=True),
         default=0,
-        help="seed of the gusts (default 0)",
+        help="seed of the gusts and of the emulated sensors' noise (default 0)",
     )
     sim.add_argument(
         "--duration-s",
@@ -72,6 +78,7 @@ def add_sim_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="T",
         help="stop after T simulated seconds (default: run until Ctrl-C)",
     )
+    add_sensor_options(sim)
     return sim
 
 
@@ -83,6 +90,10 @@ def run_sim(args: argparse.Namespace) -> int:
     from outcrop.planning.obstacles import SceneError
     from outcrop.planning.scene import load_scene
 
+    needs = [o for o, v in _EMULATOR_ONLY if getattr(args, v)]
+    if needs and not sensors_requested(args):
+        print(f"outcrop sim: {needs[0]} needs --evo64px-pty or --evo60m-pty", file=sys.stderr)
+        return 1
     try:
         scene = load_scene(args.scene)
     except SceneError as exc:
@@ -95,13 +106,25 @@ def run_sim(args: argparse.Namespace) -> int:
         dynamics=DynamicsConfig(gust_std_m_s2=args.gust_m_s2, seed=args.seed),
     )
     with SimVehicle(config, signed_distance=scene.geometry.signed_distance) as sim:
-        reporter = _Reporter(sim, args.duration_s)
+        try:
+            sensors = (
+                SimSensors(args, scene, sim.snapshot, _say) if sensors_requested(args) else None
+            )
+        except (ValueError, OSError) as exc:
+            print(f"outcrop sim: {exc}", file=sys.stderr)
+            return 1
+        reporter = _Reporter(sim, args.duration_s, sensors)
         try:
             print(_started_line(scene, sim), flush=True)
+            if sensors is not None:
+                sensors.start()
             sim.run(args.time_scale, keep_going=reporter.keep_going)
         except KeyboardInterrupt:
             print(f"stopped by Ctrl-C at t={sim.time_s:.2f}s", flush=True)
             return 0
+        finally:
+            if sensors is not None:
+                sensors.close()
         if sim.crash is not None:
             print(_crash_line(sim.crash, config.vehicle_radius_m), flush=True)
             return EXIT_CRASHED
@@ -109,12 +132,25 @@ def run_sim(args: argparse.Namespace) -> int:
         return 0
 
 
+_EMULATOR_ONLY = (
+    ("--mount", "mount"), ("--pty-file", "pty_file"), ("--pty-links", "pty_links"),
+    ("--evo-fault", "evo_fault"),
+)  # fmt: skip
+
+
+def _say(line: str) -> None:
+    print(line, flush=True)
+
+
 class _Reporter:
     """Prints mode changes and failsafes after each step; says when the run is over."""
 
-    def __init__(self, sim: SimVehicle, duration_s: float | None) -> None:
+    def __init__(
+        self, sim: SimVehicle, duration_s: float | None, sensors: SimSensors | None = None
+    ) -> None:
         self.sim = sim
         self.duration_s = duration_s
+        self.sensors = sensors
         self.mode: Px4Mode = sim.mode
         self.failsafes_seen = 0
 
@@ -126,6 +162,8 @@ class _Reporter:
         if sim.mode != self.mode:
             self.mode = sim.mode
             print(f"t={sim.time_s:.2f}s mode {self.mode.name}", flush=True)
+        if self.sensors is not None:
+            self.sensors.poll(sim.time_s)
         if sim.crash is not None:
             return False
         return self.duration_s is None or sim.time_s < self.duration_s - 1e-9

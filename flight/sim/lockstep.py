@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import socket
 from collections.abc import Callable
 from typing import Any
 
@@ -25,18 +26,26 @@ from numpy.typing import ArrayLike, NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
 from outcrop.flight.ned import enu2ned, yaw_enu_rad2ned_deg
-from outcrop.flight.sim.state import LandedState, Px4Mode, SimVehicleConfig
+from outcrop.flight.sim.state import GeodeticOrigin, LandedState, Px4Mode, SimVehicleConfig
 from outcrop.flight.sim.vehicle import SimVehicle
 from outcrop.flight.vehicle import (
     ClearanceProbe,
     CrashProbe,
+    GeodeticPoint,
     LinkError,
     TakeoffWatch,
     VehicleTelemetry,
 )
 from outcrop.planning.scene import Scene
 
-__all__ = ["LockstepVehicle", "scene_clearance", "sim_config_for", "sim_crash_probe"]
+__all__ = [
+    "LockstepVehicle",
+    "SimClock",
+    "free_udp_port",
+    "scene_clearance",
+    "sim_config_for",
+    "sim_crash_probe",
+]
 
 _MODE_NAMES = {
     Px4Mode.AUTO_LOITER: "HOLD",
@@ -199,6 +208,14 @@ class LockstepVehicle:
         """The simulated PX4's home (its spawn point), world ENU [m]."""
         return self.sim.home_W.copy()
 
+    async def home_geodetic(self, timeout_s: float) -> GeodeticPoint:
+        """The simulated PX4's home on the globe, as its HOME_POSITION gives it over MAVLink
+        (latitude and longitude in steps of 1e-7 deg, altitude AMSL in mm)."""
+        c = self.sim.config
+        origin = GeodeticOrigin(c.home_lat_deg, c.home_lon_deg, c.home_alt_amsl_m)
+        lat_e7, lon_e7, alt_mm = origin.to_geodetic(self.sim.home_W)
+        return GeodeticPoint(lat_e7 / 1e7, lon_e7 / 1e7, alt_mm / 1e3)
+
     async def telemetry(self) -> VehicleTelemetry:
         return self._telemetry()
 
@@ -251,3 +268,26 @@ def sim_config_for(
         spawn_xy_m=(float(scene.start_W[0]), float(scene.start_W[1])),
         **kw,
     )
+
+
+class SimClock:
+    """The in-process simulator's time, running on its own (:meth:`SimVehicle.start`), waited
+    on in wall-clock time (``time_scale`` simulated seconds per wall-clock second)."""
+
+    simulated = False  # it runs on while the loop works
+
+    def __init__(self, sim: SimVehicle, time_scale: float) -> None:
+        self.sim, self.time_scale = sim, time_scale
+
+    def now(self) -> float:
+        return float(self.sim.time_s)
+
+    async def sleep_until(self, time_s: float) -> None:
+        await asyncio.sleep(max(0.0, (time_s - self.sim.time_s) / self.time_scale))
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nobody uses now (for the simulator's MAVLink)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
