@@ -1,6 +1,7 @@
 """``outcrop fly``: the project's main job — fly a mission with live mapping and replanning.
 
-    outcrop fly [--sim SCENE | --connect URL [--synthetic-depth SCENE]]
+    outcrop fly [--sim SCENE | --connect URL [--synthetic-depth SCENE | --area SCENE]]
+                [--depth SOURCE]
                 [--goal X,Y,Z | --mission FILE] [--sensor MODEL] [--out DIR] [--json OUT]
 
 - ``--sim SCENE`` (the default, with the bundled outcrop face): a simulated PX4 vehicle
@@ -10,6 +11,9 @@
 - ``--connect URL``: a real PX4 (SITL or aircraft) through MAVSDK; ``--synthetic-depth
   SCENE`` renders depth from the scene at the pose the vehicle reports (PX4 SITL simulates
   no depth camera), and the scene's bounds are the geofence.
+- ``--depth SOURCE``: the aircraft's own sensor instead (``realsense[:SERIAL]``,
+  ``bag:FILE``, ``evo64px:PORT``, ``evo60m:PORT``; ``outcrop.flight.cli.fly_depth``), its
+  frames placed by their time; with ``--connect``, ``--area SCENE`` is the geofence.
 - ``--mission FILE``: a mission file (waypoints in world ENU or on the globe:
   ``outcrop.flight.mission``) or a QGroundControl ``.plan`` (``outcrop.flight.qgc_plan``).
 
