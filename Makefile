@@ -21,7 +21,7 @@ demo: $(STAMP)
 	@echo "wrote the recording and its pictures to out/demo/flight/"
 
 test: $(STAMP)
-	$(VENV)/bin/pytest -q
+	$(VENV)/bin/pytest -q --durations=15
 
 bench: $(STAMP)
 	$(VENV)/bin/outcrop bench planners --seeds 20 --out out/bench --force

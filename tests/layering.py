@@ -57,6 +57,7 @@ ADAPTERS = {
         "outcrop.perception.realsense",
         "outcrop.perception.synthetic",
         "outcrop.planning.mesh_io",
+        "outcrop.planning.mesh_rays",
     ),
     "octomap": (
         "outcrop.mapping.occupancy",

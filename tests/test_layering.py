@@ -64,7 +64,7 @@ def test_an_adapter_library_imported_elsewhere_is_named(tmp_path: Path) -> None:
     assert found == [
         "planning/field.py:2: outcrop.planning.field imports open3d, which only its adapter "
         "modules import (outcrop.perception.realsense, outcrop.perception.synthetic, "
-        "outcrop.planning.mesh_io)"
+        "outcrop.planning.mesh_io, outcrop.planning.mesh_rays)"
     ]
 
 
