@@ -29,7 +29,11 @@ in place of ``waypoints``:
   one fits nowhere [m] (``outcrop fly``'s ``--clearance-m`` and ``--min-clearance-m``
   override them; defaults 0.5 and 0.2);
 - ``sidestep``: the reactive mode's safety distance, sidestep length and side (only with
-  ``"strategy": "sidestep"``).
+  ``"strategy": "sidestep"``);
+- ``survey`` (with ``waypoints`` only): the photo points of a survey that ``outcrop survey``
+  planned (:mod:`outcrop.flight.survey_mission`), kept on the mission as
+  :attr:`Mission.survey`; the waypoints are flown as any others (triggering the camera at
+  the photo points is a later step).
 
 Unknown keys, keys given twice, NaN/Infinity and keys that do not apply to the strategy are
 errors that name the key.  A waypoint on the globe that is not above home, or that lies
@@ -48,6 +52,7 @@ from numpy.typing import NDArray
 
 from outcrop import strict_json
 from outcrop.flight.geodetic import lat_lon_alt2enu
+from outcrop.flight.survey_mission import SurveyPoints, survey_from_dict
 from outcrop.flight.vehicle import GeodeticPoint
 
 __all__ = [
@@ -169,6 +174,7 @@ class Mission:
     clearance_m: float | None = None
     min_clearance_m: float | None = None
     waypoints_geodetic: GeodeticWaypoints | None = None
+    survey: SurveyPoints | None = None
 
     def __post_init__(self) -> None:
         w = np.asarray(self.waypoints_W, dtype=np.float64)
@@ -200,6 +206,10 @@ class Mission:
                     f"min_clearance_m {self.min_clearance_m:g} is above clearance_m "
                     f"{self.clearance_m:g}: the floor must not be above the wanted clearance"
                 )
+        if self.survey is not None and (
+            self.waypoints_geodetic is not None or self.survey.waypoint.max() >= len(w)
+        ):
+            raise MissionError("survey: its photos must be at waypoints in world ENU")
         w.flags.writeable = False
         object.__setattr__(self, "waypoints_W", w)
 
@@ -236,7 +246,7 @@ class Mission:
 
 _KEYS = {
     "waypoints", "waypoints_lla", "altitude", "return_home", "strategy", "cruise_speed_m_s",
-    "sidestep", "clearance_m", "min_clearance_m",
+    "sidestep", "clearance_m", "min_clearance_m", "survey",
 }  # fmt: skip
 _SIDESTEP_KEYS = {"safety_distance_m", "step_m", "side"}
 
@@ -285,9 +295,17 @@ def mission_from_dict(data: Any) -> Mission:
         if value is not None and not _is_number(value):
             raise MissionError(f"{name}: expected a number, got {value!r}")
     wanted, floor = (None if c is None else float(c) for c in clearances)
+    survey = None
+    if "survey" in data:
+        if geodetic is not None:
+            raise MissionError("survey: goes with waypoints (world ENU), not waypoints_lla")
+        try:
+            survey = survey_from_dict(data["survey"], local)
+        except ValueError as exc:
+            raise MissionError(f"survey: {exc}") from None
     return Mission(
         local, return_home, strategy, float(speed), SidestepConfig(**side), wanted, floor,
-        geodetic,
+        geodetic, survey,
     )  # fmt: skip
 
 

@@ -7,7 +7,9 @@ as separate streams, as MAVSDK delivers them (``LOCAL_POSITION_NED`` and
 ``ATTITUDE_QUATERNION``, each at >= 50 Hz when asked for) — and gives the body pose at any
 moment inside it: positions interpolated linearly, attitudes by SLERP.  A moment with no
 sample of either stream within ``tolerance_s`` has no pose (the frame is dropped and
-counted).  Times are the host's monotonic clock [s]; poses world ENU, body FLU.
+counted); a moment just after the newest samples (a frame that overtook the telemetry) is
+carried on from the last two, a moment just before the first gets the first.  Times are
+the host's monotonic clock [s]; poses world ENU, body FLU.
 """
 
 from __future__ import annotations
@@ -57,19 +59,31 @@ def matrix_from_quaternion(q: ArrayLike) -> NDArray[np.float64]:
     ])  # fmt: skip
 
 
+def _multiply(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Hamilton product of two quaternions (w, x, y, z)."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return np.array([
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
+    ])  # fmt: skip
+
+
 def slerp(q0: ArrayLike, q1: ArrayLike, fraction: float) -> NDArray[np.float64]:
-    """Spherical linear interpolation from ``q0`` (fraction 0) to ``q1`` (1), the short way."""
+    """Spherical linear interpolation from ``q0`` (fraction 0) to ``q1`` (1), the short way;
+    a fraction beyond 1 carries the turn on at the same rate."""
     a, b = np.asarray(q0, dtype=np.float64), np.asarray(q1, dtype=np.float64)
-    dot = float(np.dot(a, b))
-    if dot < 0.0:  # q and -q are one rotation: take the shorter arc
-        b, dot = -b, -dot
-    if dot > 0.9995:  # nearly equal: the chord is the arc
-        out = a + fraction * (b - a)
-    else:
-        theta = math.acos(min(dot, 1.0))
-        out = (math.sin((1 - fraction) * theta) * a + math.sin(fraction * theta) * b) / math.sin(
-            theta
-        )
+    if float(np.dot(a, b)) < 0.0:  # q and -q are one rotation: take the shorter arc
+        b = -b
+    turn = _multiply(a * np.array([1.0, -1.0, -1.0, -1.0]), b)  # a⁻¹ b
+    half = math.atan2(float(np.linalg.norm(turn[1:])), float(turn[0]))  # half the angle
+    if half < 1e-12:
+        return a / np.linalg.norm(a)
+    axis = turn[1:] / math.sin(half)
+    step = np.concatenate([[math.cos(fraction * half)], math.sin(fraction * half) * axis])
+    out = _multiply(a, step)
     return np.asarray(out / np.linalg.norm(out))
 
 
@@ -99,11 +113,14 @@ class _Stream:
         if not times:
             return None
         k = bisect.bisect_left(times, t_s)
-        if k == 0 or k == len(times):  # before the first or after the last: the end one
+        if k == 0 or k == len(times):  # outside: within the tolerance of an end
             j = 0 if k == 0 else len(times) - 1
             if abs(times[j] - t_s) > tolerance_s:
                 return None
-            return self.values[j], self.values[j], 0.0
+            if k == 0 or j == 0:  # before the first (or a single sample): held
+                return self.values[j], self.values[j], 0.0
+            t0, t1 = times[j - 1], times[j]  # after the newest: carried on from the last two
+            return self.values[j - 1], self.values[j], (t_s - t0) / (t1 - t0)
         t0, t1 = times[k - 1], times[k]
         if min(t_s - t0, t1 - t_s) > tolerance_s:
             return None

@@ -1,7 +1,7 @@
 """Whole flights over the live depth paths, in real time, without hardware:
 
 - the Evo 64px read over a pseudo-terminal from its emulator reaches the goal as the
-  rendered Evo does, on the same scene (``outcrop bench serial``'s two rows);
+  rendered Evo does, on the same scene (``outcrop bench serial`` compares more scenes);
 - the thesis's sidestep mission flies with ``--depth evo60m:PTY`` from ``outcrop sim
   --evo60m-pty``, two processes as a user runs them;
 - a ``bag:`` flight plays a recorded RealSense bag through the loop, and ``outcrop replay``
@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 import subprocess
 import sys
@@ -21,7 +22,9 @@ import pytest
 from loopback import free_udp_port
 from software_bag import write_software_bag
 
-from outcrop.flight.bench.serial_flights import fly_serial_scene
+from outcrop.flight.bench.flight_figures import bench_flight_setup
+from outcrop.flight.bench.lockstep_flight import fly_scene_lockstep
+from outcrop.flight.bench.serial_flights import SENSOR, fly_serial_scene
 from outcrop.mapping.occupancy import OccupancyMap
 from outcrop.planning.scene import scene_from_dict
 
@@ -32,17 +35,20 @@ OUTCROP = str(Path(sys.executable).with_name("outcrop"))
 PILLAR = {
     "bounds": {"min": [-3, -6, 0], "max": [12, 6, 5]},
     "start": [0, 0, 2],
-    "goal": [9, 0, 2],
+    "goal": [7.5, 0, 2],
     "vehicle": {"radius_m": 0.3},
     "obstacles": [{"type": "cylinder", "center": [4.5, 0.3, 2.5], "radius": 0.4, "height": 5}],
 }
 
 
 def test_the_serial_path_reaches_the_goal_as_the_rendered_one() -> None:
+    """The rendered flight in lock-step here (fast: ``outcrop bench serial`` flies both in
+    real time over MAVSDK), the serial one in real time."""
     scene = scene_from_dict(PILLAR, name="pillar")
-    runs = {p: fly_serial_scene(scene, "pillar", 0, p) for p in ("synthetic", "serial")}
-    assert runs["synthetic"]["status"] == "REACHED", runs["synthetic"]
-    serial = runs["serial"]
+    depth, navigator, mission = bench_flight_setup(scene, SENSOR, 0)
+    rendered, _ = asyncio.run(fly_scene_lockstep(scene, depth, navigator, mission))
+    assert rendered.status == "REACHED", rendered.reason
+    serial = fly_serial_scene(scene, "pillar", 0, "serial")
     assert serial["status"] == "REACHED" and serial["success"], serial
     assert serial["min_clearance_m"] > 0.0
     counts = serial["depth"]

@@ -87,7 +87,7 @@ def test_pose_between_samples_is_interpolated() -> None:
         assert pose is not None
         np.testing.assert_allclose(pose[:3, 3], [2.0 * t, 0.0, 3.0], atol=1e-12)
         expected = body_to_world(np.zeros(3), 0.0, 0.0, math.radians(60.0 * t))[:3, :3]
-        np.testing.assert_allclose(pose[:3, :3], expected, atol=1e-6)  # nlerp below 2°
+        np.testing.assert_allclose(pose[:3, :3], expected, atol=1e-9)
     assert history.newest_s() == pytest.approx(2.0)
 
 
@@ -95,7 +95,10 @@ def test_no_pose_outside_the_history_or_in_a_gap() -> None:
     history = PoseHistory(span_s=1.0)
     yawing(history, 50.0, 3.0)
     assert history.body_to_world(1.0, 0.05) is None  # older than the span kept
-    assert history.body_to_world(3.04, 0.05) is not None  # just after the newest: held
+    ahead = history.body_to_world(3.04, 0.05)  # just after the newest: carried on
+    assert ahead is not None and ahead[0, 3] == pytest.approx(6.08)
+    expected = body_to_world(np.zeros(3), 0.0, 0.0, math.radians(60.0 * 3.04))[:3, :3]
+    np.testing.assert_allclose(ahead[:3, :3], expected, atol=1e-9)
     assert history.body_to_world(3.2, 0.05) is None
     for t in np.arange(3.5, 4.0, 0.02):  # telemetry resumes after a 0.5 s gap
         history.add(float(t), [0, 0, 3], 0, 0, 0)

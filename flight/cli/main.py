@@ -5,6 +5,7 @@
     outcrop sim SCENE [--port N]
     outcrop plan SCENE --json OUT [--planner …] [--clearance-m M] [--plot PNG]
     outcrop replay DATASET --out DIR [--goal X,Y,Z]
+    outcrop survey FACE --out DIR [--camera F] [--gsd-cm G | --standoff-m D] [--overlap F,S]
     outcrop bench planners|mapping|flight [--seeds N] [--out DIR]
     outcrop bench response [--px4 BUILD_DIR] [--traces DIR]
     outcrop bench timesync [--out DIR]
@@ -25,6 +26,7 @@ from outcrop import __version__
 from outcrop.flight.cli.fly_args import add_fly_parser, add_force
 from outcrop.flight.cli.options import OneLineParser, joined_negative_points, number_in
 from outcrop.flight.cli.sim import add_sim_parser, run_sim
+from outcrop.flight.cli.survey import add_survey_parser
 from outcrop.planning.ompl_planner import PLANNER_NAMES
 from outcrop.planning.planner import PLANNERS
 
@@ -150,6 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_sim_parser(sub)
     add_fly_parser(sub)
+    add_survey_parser(sub)
     bench = sub.add_parser("bench", help="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench", required=True, metavar="WHAT")
     bp = bench_sub.add_parser(
@@ -273,6 +276,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from outcrop.flight.cli.fly import run_fly
 
             return run_fly(args)
+        if args.command == "survey":
+            from outcrop.flight.cli.survey import run_survey
+
+            return run_survey(args)
         _claim_bench_outputs(args)
         if args.bench == "flight":
             from outcrop.flight.bench.flights import run_flight_bench

@@ -23,8 +23,8 @@ __all__ = [
     "write_json",
 ]
 
-POINT_OPTIONS = ("--goal", "--start")
-"""Options whose value is X,Y,Z (and may start with a minus sign)."""
+POINT_OPTIONS = ("--goal", "--start", "--region", "--origin")
+"""Options whose value is numbers joined by commas, X,Y,Z (and may start with a minus sign)."""
 _NUMBERS = re.compile(r"^-[\d.]")
 
 
