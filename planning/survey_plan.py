@@ -1,7 +1,10 @@
 """The survey planner: photo points at a stand-off from a face, in strips, and the path
 through them (issue 14, "The plan").
 
-1. **Stand-off** d from the target GSD (``d = gsd × focal_px``, head-on) or given; it must
+1. **Stand-off** d from the target GSD, so that rock turned up to ``design_incidence_deg``
+   (45°) from the smoothed face is still seen at it (``d = gsd × focal_px × cos 45°``: rough
+   rock is mostly seen obliquely, and a head-on stand-off would miss the target there), or
+   given (``standoff_m``: the GSD is then the head-on one at d); it must
    lie within [``min_standoff_m``, ``max_standoff_m``] (default 1–30 m: closer than a metre
    a quadrotor cannot hold a photo point beside rock, beyond 30 m it is no longer a close
    survey) and beyond the clearance floor.  The footprint W × H at d sets the spacings:
@@ -74,6 +77,7 @@ class SurveyConfig:
     ground_z_m: float | None = 0.0
     cruise_speed_m_s: float = 2.0
     photo_stop_s: float = 2.0
+    design_incidence_deg: float = 45.0
     route: RouteConfig | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -97,11 +101,14 @@ class SurveyConfig:
                 raise SurveyError(f"{name}: expected a number >= 0, got {v!r}")
         if self.min_standoff_m >= self.max_standoff_m:
             raise SurveyError("min_standoff_m must be below max_standoff_m")
+        tilt = self.design_incidence_deg
+        if not (math.isfinite(tilt) and 0 <= tilt <= 60):
+            raise SurveyError(f"design_incidence_deg: expected degrees in [0, 60], got {tilt!r}")
         d, floor = self.standoff, self.vehicle_radius_m + self.min_clearance_m
         lo, hi = self.min_standoff_m, self.max_standoff_m
         if not (lo <= d <= hi):
-            cam = self.camera
-            reach = f"{cam.gsd_m(lo) * 100:.3g}–{cam.gsd_m(hi) * 100:.3g} cm"
+            cam, turned = self.camera, math.cos(math.radians(tilt))
+            reach = f"{cam.gsd_m(lo) / turned * 100:.3g}–{cam.gsd_m(hi) / turned * 100:.3g} cm"
             asked = (
                 f"a GSD of {self.gsd_m * 100:g} cm needs a stand-off of {d:.1f} m with this camera"
                 if self.gsd_m is not None
@@ -123,12 +130,16 @@ class SurveyConfig:
         if self.standoff_m is not None:
             return float(self.standoff_m)
         assert self.gsd_m is not None
-        return self.camera.standoff_for_gsd_m(self.gsd_m)
+        turned = math.cos(math.radians(self.design_incidence_deg))
+        return self.camera.standoff_for_gsd_m(self.gsd_m) * turned
 
     @property
     def gsd(self) -> float:
-        """The GSD at the stand-off, head-on [m/pixel]."""
-        return self.camera.gsd_m(self.standoff)
+        """The target GSD [m/pixel]: the one asked for, or the stand-off's at the design
+        incidence (the head-on GSD at the stand-off is finer by cos(design incidence))."""
+        if self.gsd_m is not None:
+            return float(self.gsd_m)
+        return self.camera.gsd_m(self.standoff, self.design_incidence_deg)
 
     def spacings_m(self, kind: str) -> tuple[float, float]:
         """(along a strip, across strips) [m] for ``kind`` rows or columns."""

@@ -78,7 +78,7 @@ def test_an_origin_places_the_plan_and_existing_output_is_kept(slope, tmp_path, 
     ("extra", "message"),
     [
         (["--region", "100,100,100,110,110,110"], "no surface of .* is in the region"),
-        (["--gsd-cm", "5"], r"a GSD of 5 cm needs a stand-off of 182\.4 m"),
+        (["--gsd-cm", "5"], r"a GSD of 5 cm needs a stand-off of 129\.0 m"),
         (["--overlap", "80"], "--overlap expects FRONT,SIDE"),
         (["--origin", "91,0,0"], "--origin expects LAT,LON,ALT"),
         (["--region", "1,2,3"], "--region expects xmin,ymin,zmin,xmax,ymax,zmax"),

@@ -178,9 +178,13 @@ def test_a_photo_no_leg_reaches_is_dropped() -> None:
 
 def test_the_standoff_follows_from_the_gsd_and_unreachable_ones_are_refused() -> None:
     config = SurveyConfig(gsd_m=0.005)
-    assert config.standoff == pytest.approx(0.005 * DEFAULT_CAMERA.focal_px)
+    # seen head-on at 0.005 * cos 45° from the stand-off: 0.005 where the rock turns 45° away
+    assert config.standoff == pytest.approx(0.005 * DEFAULT_CAMERA.focal_px * math.sqrt(0.5))
     assert config.gsd == pytest.approx(0.005)
-    with pytest.raises(SurveyError, match=r"a GSD of 5 cm needs a stand-off of 182\.4 m.*1–30 m"):
+    assert SurveyConfig(gsd_m=0.005, design_incidence_deg=0.0).standoff == pytest.approx(18.24)
+    given = SurveyConfig(standoff_m=10.0)
+    assert given.gsd == pytest.approx(10.0 / DEFAULT_CAMERA.focal_px / math.sqrt(0.5))
+    with pytest.raises(SurveyError, match=r"a GSD of 5 cm needs a stand-off of 129\.0 m.*1–30 m"):
         SurveyConfig(gsd_m=0.05)
     with pytest.raises(SurveyError, match="either a GSD or a stand-off"):
         SurveyConfig(gsd_m=0.005, standoff_m=10.0)
