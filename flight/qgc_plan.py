@@ -70,7 +70,7 @@ from outcrop.flight.mission import (
 )
 from outcrop.flight.vehicle import GeodeticPoint
 
-__all__ = ["plan_from_dict", "plan_json", "read_mission"]
+__all__ = ["plan_document", "plan_from_dict", "plan_json", "read_mission"]
 
 NAV_WAYPOINT, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF = 16, 20, 21, 22
 DO_CHANGE_SPEED = 178
@@ -354,6 +354,15 @@ def plan_json(
             [0.0, 0.0, 0.0, None, lat, lon, height], height)  # fmt: skip
         if i == 0:
             add(DO_CHANGE_SPEED, FRAME_MISSION, [1.0, cruise_speed_m_s, -1.0, 0.0, 0, 0, 0], None)
+    return plan_document(items, home, cruise_speed_m_s, altitude_mode=1)  # above home
+
+
+def plan_document(
+    items: list[dict[str, Any]], home: GeodeticPoint, cruise_speed_m_s: float, altitude_mode: int
+) -> dict[str, Any]:
+    """A QGroundControl plan (the module docstring's format) of mission ``items`` for PX4's
+    quadrotor, planned about ``home``, no fence nor rally points; ``altitude_mode`` is
+    QGroundControl's ``globalPlanAltitudeMode`` (1 above home, 2 above mean sea level)."""
     return {
         "fileType": "Plan",
         "version": 1,
@@ -362,7 +371,7 @@ def plan_json(
             "version": 2,
             "firmwareType": 12,  # MAV_AUTOPILOT_PX4
             "vehicleType": 2,  # MAV_TYPE_QUADROTOR
-            "globalPlanAltitudeMode": 1,  # above home
+            "globalPlanAltitudeMode": altitude_mode,
             "cruiseSpeed": cruise_speed_m_s,
             "hoverSpeed": cruise_speed_m_s,
             "plannedHomePosition": [home.lat_deg, home.lon_deg, home.alt_amsl_m],

@@ -39,7 +39,13 @@ from numpy.typing import ArrayLike
 
 from outcrop.flight.geodetic import enu2lat_lon_alt
 from outcrop.flight.ned import yaw_enu_rad2ned_deg
-from outcrop.flight.qgc_plan import DO_CHANGE_SPEED, FRAME_MISSION, NAV_TAKEOFF, NAV_WAYPOINT
+from outcrop.flight.qgc_plan import (
+    DO_CHANGE_SPEED,
+    FRAME_MISSION,
+    NAV_TAKEOFF,
+    NAV_WAYPOINT,
+    plan_document,
+)
 from outcrop.flight.vehicle import GeodeticPoint
 
 __all__ = ["DEFAULT_ORIGIN", "DO_GIMBAL_MANAGER_PITCHYAW", "IMAGE_START_CAPTURE",
@@ -121,20 +127,4 @@ def survey_plan_json(
         heading = round(float(yaw_enu_rad2ned_deg(float(yaw[photo]))) % 360.0, 3)
         add(NAV_WAYPOINT, [photo_stop_s, 0.0, 0.0, heading, lat, lon, alt], alt)
         add(IMAGE_START_CAPTURE, [0, 0, 1, photo + 1, 0, 0, None])
-    return {
-        "fileType": "Plan",
-        "version": 1,
-        "groundStation": "outcrop",
-        "mission": {
-            "version": 2,
-            "firmwareType": 12,  # MAV_AUTOPILOT_PX4
-            "vehicleType": 2,  # MAV_TYPE_QUADROTOR
-            "globalPlanAltitudeMode": _ALTITUDE_MODE_AMSL,
-            "cruiseSpeed": cruise_speed_m_s,
-            "hoverSpeed": cruise_speed_m_s,
-            "plannedHomePosition": [origin.lat_deg, origin.lon_deg, origin.alt_amsl_m],
-            "items": items,
-        },
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
-        "rallyPoints": {"points": [], "version": 2},
-    }
+    return plan_document(items, origin, cruise_speed_m_s, _ALTITUDE_MODE_AMSL)

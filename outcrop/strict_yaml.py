@@ -4,9 +4,12 @@ ValueError) with one line.  PyYAML is imported when a file is read."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
-__all__ = ["YamlInputError", "loads"]
+from outcrop import strict_json
+
+__all__ = ["YamlInputError", "loads", "read_document"]
 
 
 class YamlInputError(ValueError):
@@ -23,6 +26,25 @@ def loads(text: str) -> Any:
         raise YamlInputError("invalid YAML: " + " ".join(str(err).split())) from None
     except RecursionError:
         raise YamlInputError("nested too deep to read") from None
+
+
+def read_document(path: str | Path, max_bytes: int, what: str) -> Any:
+    """The data of a ``.json`` (strict JSON) or ``.yaml`` / ``.yml`` (strict YAML) file of at
+    most ``max_bytes``: ``strict_json.JsonInputError`` or :class:`YamlInputError`, one line
+    naming the file, for anything else (``what`` names the kind of file)."""
+    p = Path(path)
+    try:
+        text = strict_json.read_text(p, max_bytes, what)
+        suffix = p.suffix.lower()
+        if suffix == ".json":
+            return strict_json.loads(text)
+        if suffix in (".yaml", ".yml"):
+            return loads(text)
+    except (strict_json.JsonInputError, YamlInputError) as exc:
+        if str(p) in str(exc):
+            raise
+        raise type(exc)(f"{p}: {exc}") from None
+    raise YamlInputError(f"{p}: a {what} is .yaml, .yml or .json, got {p.suffix!r}")
 
 
 def _strict_loader(yaml: Any) -> Any:

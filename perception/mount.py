@@ -63,15 +63,9 @@ def load_mount(path: str | Path) -> NDArray[np.float64]:
     """The ``cam2body`` (4, 4) of the mount file ``path``; MountError naming the problem."""
     p = Path(path)
     try:
-        text = strict_json.read_text(p, 1_000_000, "mount file")
-        if p.suffix.lower() == ".json":
-            data = strict_json.loads(text)
-        elif p.suffix.lower() in (".yaml", ".yml"):
-            data = strict_yaml.loads(text)
-        else:
-            raise MountError(f"{p}: a mount file is .yaml, .yml or .json, got {p.suffix!r}")
+        data = strict_yaml.read_document(p, 1_000_000, "mount file")
     except (strict_json.JsonInputError, strict_yaml.YamlInputError) as exc:
-        raise MountError(f"{p}: {exc}" if str(p) not in str(exc) else str(exc)) from None
+        raise MountError(str(exc)) from None
     try:
         return _from_dict(data)
     except MountError as exc:

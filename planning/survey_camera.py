@@ -115,15 +115,9 @@ def load_camera(path: str | Path) -> Camera:
     """The camera of the file ``path`` (see the module docstring); CameraError otherwise."""
     p = Path(path)
     try:
-        text = strict_json.read_text(p, 1_000_000, "camera file")
-        if p.suffix.lower() == ".json":
-            data = strict_json.loads(text)
-        elif p.suffix.lower() in (".yaml", ".yml"):
-            data = strict_yaml.loads(text)
-        else:
-            raise CameraError(f"{p}: a camera file is .yaml, .yml or .json, got {p.suffix!r}")
+        data = strict_yaml.read_document(p, 1_000_000, "camera file")
     except (strict_json.JsonInputError, strict_yaml.YamlInputError) as exc:
-        raise CameraError(f"{p}: {exc}" if str(p) not in str(exc) else str(exc)) from None
+        raise CameraError(str(exc)) from None
     try:
         return _from_dict(data)
     except CameraError as exc:
