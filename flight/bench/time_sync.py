@@ -20,6 +20,7 @@ from the wall plane, and their mean distance from it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -87,11 +88,7 @@ def sweep_thickness(
         }
         for method, body in poses.items():
             assert body is not None
-            placed = frame.__class__(
-                frame.depth_m, frame.intrinsics, body @ FORWARD_CAM2BODY, frame.timestamp_s,
-                frame.sensor,
-            )  # fmt: skip
-            maps[method].fuse(placed)
+            maps[method].fuse(dataclasses.replace(frame, cam2world=body @ FORWARD_CAM2BODY))
     return {method: _wall_measure(maps[method], resolution_m) for method in METHODS}
 
 
